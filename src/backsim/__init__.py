@@ -1,0 +1,72 @@
+"""backsim: backward simulation of mechatronic drives.
+
+Write a physical model once, prescribe the motion and load it must deliver, and backsim
+derives the inverse model and computes what the drive must do (paper: "Backward
+simulation - A tool for designing more efficient mechatronic systems").
+"""
+
+from backsim.model import (
+    Component,
+    Connector,
+    Equation,
+    Model,
+    ModelError,
+    Parameter,
+    Signal,
+    Variable,
+    der,
+    time,
+)
+from backsim.model.functions import (
+    abs,
+    atan,
+    atan2,
+    cos,
+    exp,
+    if_else,
+    log,
+    max,
+    min,
+    reg_root,
+    sign,
+    sin,
+    smooth_sign,
+    sqrt,
+    tanh,
+)
+from backsim.simulate import Result, SimulationError, Simulator, build, simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Component",
+    "Connector",
+    "Equation",
+    "Model",
+    "ModelError",
+    "Parameter",
+    "Result",
+    "Signal",
+    "SimulationError",
+    "Simulator",
+    "Variable",
+    "abs",
+    "atan",
+    "atan2",
+    "build",
+    "cos",
+    "der",
+    "exp",
+    "if_else",
+    "log",
+    "max",
+    "min",
+    "reg_root",
+    "sign",
+    "simulate",
+    "sin",
+    "smooth_sign",
+    "sqrt",
+    "tanh",
+    "time",
+]

@@ -1,0 +1,119 @@
+"""The compiler: a model in, an index-1 DAE as CasADi functions out.
+
+One module per pass, each a function from one plain data structure to the next
+(:mod:`backsim.compiler.ir`)::
+
+    flatten -> eliminate_aliases -> check_structure -> reduce_index
+    -> check_derivative_counts -> select_states -> sort_blocks -> generate
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+from backsim.compiler.aliases import eliminate_aliases
+from backsim.compiler.blt import sort_blocks
+from backsim.compiler.codegen import CompiledModel, generate
+from backsim.compiler.dummy_derivatives import select_states
+from backsim.compiler.errors import BuildError, DerivativeError, StructuralError
+from backsim.compiler.flatten import flatten
+from backsim.compiler.ir import derivative_name
+from backsim.compiler.pantelides import check_derivative_counts, reduce_index
+from backsim.compiler.structure import check_structure
+from backsim.model.model import Model
+
+__all__ = [
+    "compile_model",
+    "Compilation",
+    "BuildError",
+    "StructuralError",
+    "DerivativeError",
+    "flatten",
+    "eliminate_aliases",
+    "check_structure",
+    "reduce_index",
+    "check_derivative_counts",
+    "select_states",
+    "sort_blocks",
+    "generate",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class Compilation:
+    """A compiled model with what the passes found (for ``backsim check``)."""
+
+    compiled: CompiledModel
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def build_s(self) -> float:
+        return sum(self.timings.values())
+
+    def info(self) -> dict:
+        """Names the simulator needs for results: aliases, units, prescribed signals."""
+        flat = self.compiled.sorted.model.flat
+        aliases = []
+        for al in flat.aliases:
+            target = flat.variables[al.variable].name
+            for k in range(len(flat.symbols[al.variable])):
+                aliases.append(
+                    (derivative_name(al.name, k), derivative_name(target, k), al.sign)
+                )
+        units = {v.name: v.unit for v in flat.variables}
+        units.update({al.name: al.info.unit for al in flat.aliases})
+        prescribed = [flat.variables[k.variable].name for k in flat.known]
+        return {"aliases": aliases, "units": units, "prescribed": prescribed}
+
+    def report(self) -> dict:
+        """Structure of the compiled model: states, derivative counts, loops."""
+        c = self.compiled
+        model = c.sorted.model
+        flat = model.flat
+        return {
+            "states": list(c.state_names),
+            "differentiated": {
+                flat.variables[k.variable].name: {
+                    "times": model.reduced.known_orders.get(k.variable, 0),
+                    "supplied": k.signal.supplies,
+                    "source": k.signal.describe(),
+                }
+                for k in flat.known
+            },
+            "equations": len(model.equations),
+            "original_equations": len(model.reduced.differentiations),
+            "dummy_derivatives": sorted(flat.node_name(n) for n in model.dummies),
+            "blocks": len(c.sorted.blocks),
+            "loops": [
+                {
+                    "size": b.size,
+                    "tears": [flat.node_name(n) for n in b.tears],
+                    "unknowns": [flat.node_name(n) for n in b.unknowns],
+                }
+                for b in c.sorted.blocks
+                if b.tears
+            ],
+            "timings_s": dict(self.timings),
+        }
+
+
+def compile_model(model: Model, *, init: str = "steady", t0: float = 0.0) -> Compilation:
+    """Run every pass on ``model``; raises :class:`BuildError` with a clear message."""
+    timings: dict[str, float] = {}
+
+    def timed(name, fn, *args, **kw):  # type: ignore[no-untyped-def]
+        tic = time.perf_counter()
+        out = fn(*args, **kw)
+        timings[name] = time.perf_counter() - tic
+        return out
+
+    flat = timed("flatten", flatten, model)
+    flat = timed("aliases", eliminate_aliases, flat)
+    flat = timed("structure", check_structure, flat)
+    reduced = timed("pantelides", reduce_index, flat)
+    check_derivative_counts(reduced)
+    index1 = timed("dummy_derivatives", select_states, reduced, t0)
+    sorted_model = timed("blt", sort_blocks, index1)
+    compiled = timed("codegen", generate, sorted_model, init)
+    return Compilation(compiled, timings)

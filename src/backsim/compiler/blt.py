@@ -1,0 +1,92 @@
+"""Pass 6: block-lower-triangular (BLT) sorting with tearing.
+
+Equations are matched to unknowns, the dependency graph "equation j needs the unknown
+that equation i solves" is split into strongly connected components (Tarjan's algorithm,
+as implemented by networkx), and the components are ordered topologically. Each block is
+then torn (:mod:`backsim.compiler.tearing`) so that its Newton system is small.
+"""
+
+from __future__ import annotations
+
+import networkx as nx
+
+from backsim.compiler.errors import StructuralError
+from backsim.compiler.ir import Block, EquationInfo, IndexOneModel, Node, SortedModel
+from backsim.compiler.structure import maximum_matching
+from backsim.compiler.symbols import SymbolTable
+from backsim.compiler.tearing import tear
+
+__all__ = ["sort_blocks", "block_triangular", "sort_equations"]
+
+
+def block_triangular(incidence: list[set[int]], n_vars: int) -> list[tuple[list[int], list[int]]]:
+    """BLT decomposition of a square structurally regular system.
+
+    ``incidence[i]`` holds the unknown indices of equation ``i``. Returns the blocks
+    ``(equations, unknowns)`` in an order in which each block only needs unknowns of
+    earlier blocks. Raises ``ValueError`` if no perfect matching exists.
+    """
+    e2v, v2e = maximum_matching(incidence, n_vars)
+    if len(e2v) != len(incidence) or len(incidence) != n_vars:
+        raise ValueError("no perfect matching")
+    g = nx.DiGraph()
+    g.add_nodes_from(range(len(incidence)))
+    for i, vs in enumerate(incidence):
+        for j in vs:
+            src = v2e[j]
+            if src != i:
+                g.add_edge(src, i)  # i needs the unknown solved by src
+    cond = nx.condensation(g)
+    blocks = []
+    for c in nx.lexicographical_topological_sort(cond):
+        members = sorted(cond.nodes[c]["members"])
+        blocks.append((members, [e2v[i] for i in members]))
+    return blocks
+
+
+def sort_equations(
+    equations: list[EquationInfo], unknowns: list[Node], table: SymbolTable, describe
+) -> tuple[Block, ...]:  # type: ignore[no-untyped-def]
+    """BLT-sort and tear ``equations`` for ``unknowns``; returns the torn blocks."""
+    col = {n: j for j, n in enumerate(unknowns)}
+    incidence = [{col[n] for n in table.nodes_in(eq.residual) if n in col} for eq in equations]
+    try:
+        parts = block_triangular(incidence, len(unknowns))
+    except ValueError:
+        e2v, _ = maximum_matching(incidence, len(unknowns))
+        lonely_e = [equations[i].description for i in range(len(equations)) if i not in e2v]
+        matched = set(e2v.values())
+        lonely_v = [describe(unknowns[j]) for j in range(len(unknowns)) if j not in matched]
+        raise StructuralError(
+            "the index-reduced system is structurally singular (the state selection left "
+            "equations without unknowns):\n"
+            + "\n".join(f"  - {d}" for d in lonely_e)
+            + ("\n  unknowns not determined: " + ", ".join(lonely_v) if lonely_v else ""),
+            equations=tuple(lonely_e),
+            variables=tuple(lonely_v),
+        ) from None
+    blocks = []
+    for eq_idx, var_idx in parts:
+        nodes = [unknowns[j] for j in var_idx]
+        residuals = [equations[i].residual for i in eq_idx]
+        syms = [table.symbol(n) for n in nodes]
+        solved, tears, res_idx = tear(residuals, syms, frozenset(table.parameters))
+        blocks.append(
+            Block(
+                equations=tuple(eq_idx),
+                unknowns=tuple(nodes),
+                solved=tuple((eq_idx[i], nodes[j], expr) for i, j, expr in solved),
+                tears=tuple(nodes[j] for j in tears),
+                residuals=tuple(eq_idx[i] for i in res_idx),
+            )
+        )
+    return tuple(blocks)
+
+
+def sort_blocks(model: IndexOneModel) -> SortedModel:
+    """BLT-sort the index-1 model for its unknowns (states are inputs)."""
+    table = SymbolTable(model.flat)
+    blocks = sort_equations(
+        list(model.equations), list(model.unknowns), table, model.flat.node_name
+    )
+    return SortedModel(model=model, blocks=blocks)

@@ -1,0 +1,300 @@
+"""Pass 7: code generation into CasADi functions (parameters as run-time arguments).
+
+Known signals are replaced by their sources' exact derivatives, explicitly solved
+unknowns are substituted along the BLT order, and what is left is a semi-explicit
+index-1 DAE for SUNDIALS::
+
+    d(x)/dt = f(t, x, z, p),    0 = g(t, x, z, p)
+
+where ``x`` holds the selected states and the signal states and ``z`` the tearing
+variables. States and tears are scaled by their nominal values inside the solver.
+``p`` is the vector of parameters followed by ``t_seg``, a time inside the current
+segment between source discontinuities (see :mod:`backsim.model.signal`).
+
+The initialization problem is generated the same way: all nodes are unknown, and the
+initial conditions (fixed start values or steady state) are added; it is BLT-sorted
+and torn, and each block is compiled into a function returning its residuals and
+Jacobian for a block-by-block Newton solve at run time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from backsim.compiler.blt import sort_equations
+from backsim.compiler.errors import BuildError
+from backsim.compiler.initialization import initial_conditions
+from backsim.compiler.ir import Node, SortedModel
+from backsim.compiler.symbols import SymbolTable
+
+__all__ = ["CompiledModel", "InitBlock", "generate", "INIT_MODES"]
+
+INIT_MODES = ("steady", "start")
+
+
+@dataclass(frozen=True, eq=False)
+class InitBlock:
+    """One step of the initialization: explicit values, or a Newton solve for tears."""
+
+    function: ca.Function  # (tears, w, p, t, xs, x_start) -> (residual, jacobian, values)
+    tears: tuple[int, ...]  # positions in w of the tear nodes
+    targets: tuple[int, ...]  # positions in w of the values computed
+    description: tuple[str, ...]  # equations of the block
+    names: tuple[str, ...]  # unknowns of the block: tears, then computed values
+    nominal: tuple[float, ...] = ()  # nominal values of the tears (Newton step scale)
+
+
+@dataclass(frozen=True, eq=False)
+class CompiledModel:
+    """Everything the simulator needs; no symbolic work is left for a run."""
+
+    sorted: SortedModel
+    dae: dict[str, ca.SX]  # x, z, p, t, ode, alg (scaled)
+    x_scale: np.ndarray
+    z_scale: np.ndarray
+    outputs: ca.Function  # (t, x, z, p) -> values of all output nodes (unscaled)
+    output_names: tuple[str, ...]
+    state_names: tuple[str, ...]
+    tear_names: tuple[str, ...]
+    parameter_names: tuple[str, ...]
+    parameter_values: np.ndarray
+    state_start: np.ndarray
+    n_model_states: int
+    signal_states: tuple[tuple[int, int], ...]  # (offset, n) per known signal
+    init_blocks: tuple[InitBlock, ...]
+    init_nodes: tuple[str, ...]
+    init_state_pos: tuple[int, ...]  # positions in w of the model states
+    init_tear_pos: tuple[int, ...]  # positions in w of the DAE tears
+    init_mode: str
+    init_guess: np.ndarray  # start values of all init nodes
+    breakpoints: tuple[float, ...]
+    selection_check: ca.Function | None  # (t, x, z, p) -> smallest pivot per level
+
+
+def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
+    """Generate the DAE, output and initialization functions of a sorted model."""
+    if init not in INIT_MODES:
+        raise BuildError(f"init must be one of {INIT_MODES}, got {init!r}")
+    model = sorted_model.model
+    flat = model.flat
+    table = SymbolTable(flat)
+    t = flat.time
+    t_seg = ca.SX.sym("t_seg")
+    p = ca.vertcat(*flat.parameter_symbols) if flat.parameter_symbols else ca.SX(0, 1)
+
+    # Signal states and the exact expressions of known signals and their derivatives.
+    known_syms: list[ca.SX] = []
+    known_defs: list[ca.SX] = []
+    xs_parts, xs_rhs, signal_states = [], [], []
+    offset = 0
+    for ks in flat.known:
+        n = ks.signal.n_states
+        xs_k = ca.SX.sym(f"signal{ks.variable}", n)
+        xs_parts.append(xs_k)
+        xs_rhs.append(ks.signal.state_rhs(t, t_seg, xs_k))
+        signal_states.append((offset, n))
+        offset += n
+        order = model.reduced.known_orders.get(ks.variable, 0)
+        for k in range(order + 1):
+            known_syms.append(table.symbol((ks.variable, k)))
+            known_defs.append(ks.signal.derivative(k, t, t_seg, xs_k))
+    xs = ca.vertcat(*xs_parts) if xs_parts else ca.SX(0, 1)
+
+    states = list(model.states)
+    x_model = [table.symbol(n) for n in states]
+    tears = [n for b in sorted_model.blocks for n in b.tears]
+    z_syms = [table.symbol(n) for n in tears]
+    solved = [(table.symbol(n), e) for b in sorted_model.blocks for _, n, e in b.solved]
+    residuals = [model.equations[i].residual for b in sorted_model.blocks for i in b.residuals]
+
+    out_nodes = _output_nodes(model)
+    out_syms = [table.symbol(n) for n in out_nodes]
+    ode_syms = [table.symbol((v, k + 1)) for v, k in states]
+
+    v_syms = known_syms + [s for s, _ in solved]
+    v_defs = known_defs + [e for _, e in solved]
+    ex = ode_syms + residuals + out_syms
+    _, ex = ca.substitute_inplace(v_syms, v_defs, ex, False)
+    ode = ex[: len(states)]
+    alg = ex[len(states) : len(states) + len(residuals)]
+    outs = ex[len(states) + len(residuals) :]
+
+    x_all = ca.vertcat(*x_model, xs)
+    x_scale = np.array(
+        [flat.variables[v].nominal for v, _ in states] + [1.0] * xs.numel(), dtype=float
+    )
+    z_scale = np.array([flat.variables[v].nominal for v, _ in tears], dtype=float)
+    if x_all.numel() == 0:  # a purely algebraic model: integrate a dummy state
+        x_all = ca.SX.sym("dummy_state")
+        ode, xs_rhs, x_scale = [ca.SX(0)], [], np.ones(1)
+    z_all = ca.vertcat(*z_syms) if z_syms else ca.SX(0, 1)
+    xt = ca.SX.sym("x_scaled", x_all.numel())
+    zt = ca.SX.sym("z_scaled", z_all.numel())
+    p_all = ca.vertcat(p, t_seg)
+    unscale = [x_all, z_all], [xt * x_scale, zt * z_scale]
+    ode_all = ca.vertcat(*ode, *xs_rhs) / x_scale
+    dae = {
+        "x": xt,
+        "z": zt,
+        "p": p_all,
+        "t": t,
+        "ode": ca.substitute([ode_all], *unscale)[0],
+        "alg": ca.substitute([ca.vertcat(*alg)], *unscale)[0] if alg else ca.SX(0, 1),
+    }
+    outputs = ca.Function(
+        "outputs",
+        [t, x_all, z_all, p_all],
+        [ca.vertcat(*outs, *known_values(flat, known_syms, known_defs, table))],
+    )
+    known_names = [flat.node_name(table.node(s)) for s in known_syms]  # type: ignore[arg-type]
+    output_names = tuple(flat.node_name(n) for n in out_nodes) + tuple(known_names)
+
+    init_blocks, init_nodes, state_pos, tear_pos = _initialization(
+        sorted_model, table, init, known_syms, known_defs, t, t_seg, xs, p
+    )
+    breaks = sorted({b for ks in flat.known for b in ks.signal.breakpoints()})
+    return CompiledModel(
+        sorted=sorted_model,
+        dae=dae,
+        x_scale=x_scale,
+        z_scale=z_scale,
+        outputs=outputs,
+        output_names=output_names,
+        state_names=tuple(flat.node_name(n) for n in states),
+        tear_names=tuple(flat.node_name(n) for n in tears),
+        parameter_names=tuple(pi.name for pi in flat.parameters),
+        parameter_values=np.array([pi.value for pi in flat.parameters], dtype=float),
+        state_start=np.array([_start(flat, n) for n in states], dtype=float),
+        n_model_states=len(states),
+        signal_states=tuple(signal_states),
+        init_blocks=init_blocks,
+        init_nodes=init_nodes,
+        init_state_pos=state_pos,
+        init_tear_pos=tear_pos,
+        init_mode=init,
+        init_guess=np.array([_start(flat, _node_of(table, n)) for n in init_nodes]),
+        breakpoints=tuple(breaks),
+        selection_check=None,
+    )
+
+
+def known_values(flat, known_syms, known_defs, table):  # type: ignore[no-untyped-def]
+    """Values of the known nodes (already expressions of t, t_seg and signal states)."""
+    return known_defs
+
+
+def _output_nodes(model) -> list[Node]:  # type: ignore[no-untyped-def]
+    nodes = set(model.states) | set(model.unknowns)
+    return sorted(nodes)
+
+
+def _start(flat, node: Node) -> float:  # type: ignore[no-untyped-def]
+    v, k = node
+    return flat.variables[v].start if k == 0 else 0.0
+
+
+def _initialization(sorted_model, table, mode, known_syms, known_defs, t, t_seg, xs, p):  # type: ignore[no-untyped-def]
+    """Build the block-by-block initialization problem."""
+    model = sorted_model.model
+    flat = model.flat
+    states = list(model.states)
+    x_start = ca.SX.sym("x_start", len(states))
+    conditions = initial_conditions(model, table, mode, x_start)
+    equations = list(model.equations) + conditions
+    nodes = sorted(set(states) | set(model.unknowns))
+    try:
+        blocks = sort_equations(equations, nodes, table, flat.node_name)
+    except BuildError as err:
+        raise BuildError(
+            "the initialization problem is singular: the initial conditions "
+            f"({mode}) do not fix the states {', '.join(flat.node_name(n) for n in states)}."
+            " Set fixed=True on the start value of a variable that the steady state leaves"
+            " free (e.g. a position), or use init='start'.\n" + str(err)
+        ) from None
+
+    pos = {n: i for i, n in enumerate(nodes)}
+    w = ca.SX.sym("w", len(nodes))
+    node_syms = [table.symbol(n) for n in nodes]
+    # Every symbol a block uses but does not compute is read from w.
+    base_v = known_syms + node_syms
+    base_d = known_defs + [w[i] for i in range(len(nodes))]
+    out: list[InitBlock] = []
+    pending: list = []  # consecutive explicit blocks, merged into one function
+
+    def flush() -> None:
+        if not pending:
+            return
+        syms = [table.symbol(n) for _, n, _ in pending]
+        exprs = [e for _, _, e in pending]
+        vals, _ = ca.substitute_inplace(syms, exprs, [], False)
+        vals = ca.substitute(vals, base_v, base_d)
+        f = ca.Function(
+            f"init_explicit{len(out)}",
+            [ca.SX(0, 1), w, p, t, t_seg, xs, x_start],
+            [ca.SX(0, 1), ca.SX(0, 0), ca.vertcat(*vals)],
+        )
+        out.append(
+            InitBlock(
+                f,
+                (),
+                tuple(pos[n] for _, n, _ in pending),
+                tuple(equations[i].description for i, _, _ in pending),
+                tuple(flat.node_name(n) for _, n, _ in pending),
+            )
+        )
+        pending.clear()
+
+    for b in blocks:
+        if not b.tears:
+            pending.extend(b.solved)
+            continue
+        flush()
+        tz = ca.SX.sym("tears", len(b.tears))
+        syms = [table.symbol(n) for _, n, _ in b.solved]
+        exprs = [e for _, _, e in b.solved]
+        res = [equations[i].residual for i in b.residuals]
+        vals, res = ca.substitute_inplace(syms, exprs, res, False)
+        tear_syms = [table.symbol(n) for n in b.tears]
+        keep = [(s, d) for s, d in zip(base_v, base_d) if not _in(s, tear_syms)]
+        res = ca.substitute(res, tear_syms, [tz[i] for i in range(len(b.tears))])
+        vals = ca.substitute(vals, tear_syms, [tz[i] for i in range(len(b.tears))])
+        res = ca.substitute(res, [s for s, _ in keep], [d for _, d in keep])
+        vals = ca.substitute(vals, [s for s, _ in keep], [d for _, d in keep])
+        r = ca.vertcat(*res)
+        f = ca.Function(
+            f"init_block{len(out)}",
+            [tz, w, p, t, t_seg, xs, x_start],
+            [r, ca.jacobian(r, tz), ca.vertcat(*vals) if vals else ca.SX(0, 1)],
+        )
+        out.append(
+            InitBlock(
+                f,
+                tuple(pos[n] for n in b.tears),
+                tuple(pos[n] for _, n, _ in b.solved),
+                tuple(equations[i].description for i in b.equations),
+                tuple(flat.node_name(n) for n in (*b.tears, *(n for _, n, _ in b.solved))),
+                tuple(flat.variables[v].nominal for v, _ in b.tears),
+            )
+        )
+    flush()
+    dae_tears = [n for blk in sorted_model.blocks for n in blk.tears]
+    return (
+        tuple(out),
+        tuple(flat.node_name(n) for n in nodes),
+        tuple(pos[n] for n in states),
+        tuple(pos[n] for n in dae_tears),
+    )
+
+
+def _node_of(table: SymbolTable, name: str) -> Node:
+    node = table._node.get(name)
+    assert node is not None
+    return node
+
+
+def _in(sym: ca.SX, group: list[ca.SX]) -> bool:
+    name = sym.name()
+    return any(g.name() == name for g in group)

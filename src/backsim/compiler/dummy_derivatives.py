@@ -1,0 +1,172 @@
+"""Pass 5: state selection by dummy derivatives (Mattsson and Söderlind 1993).
+
+After index reduction the system has more equations than its derivatives leave room for.
+Level by level, from the highest differentiated form down: take the differentiated
+equations at that level and the candidate derivatives (at the top level the highest
+derivatives present; below, the anti-derivatives of the dummies chosen one level up);
+pick as many candidates as there are equations such that the Jacobian of those equations
+with respect to them is non-singular, and declare them *dummy derivatives* (plain
+algebraic unknowns). The states are the remaining nodes whose derivative is present and
+not a dummy. All equations, original and differentiated, are kept.
+
+The choice uses the Jacobian at the start values (column-pivoted QR, columns scaled by
+the variables' nominal values). It is valid only where that submatrix stays
+non-singular; the simulator checks it along the trajectory.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+
+from backsim.compiler.errors import StateSelectionError
+from backsim.compiler.ir import IndexOneModel, Node, ReducedModel, SelectionLevel
+from backsim.compiler.symbols import SymbolTable
+
+__all__ = ["select_states", "evaluation_point"]
+
+_PREFERENCE = {"prefer": 1e-3, "default": 1.0, "avoid": 1e3}
+
+
+def evaluation_point(reduced: ReducedModel, t0: float = 0.0) -> dict[str, float]:
+    """Symbol name -> value at the start values: variables at ``start``, derivatives 0,
+    parameters at their values, known signals from their sources at ``t0``."""
+    flat = reduced.flat
+    values: dict[str, float] = {flat.time.name(): t0}
+    for p, sym in zip(flat.parameters, flat.parameter_symbols):
+        values[sym.name()] = p.value
+    known = flat.known_index
+    t, ts = ca.SX.sym("t"), ca.SX.sym("ts")
+    for v, syms in enumerate(flat.symbols):
+        for k, sym in enumerate(syms):
+            values[sym.name()] = flat.variables[v].start if k == 0 else 0.0
+        if v in known:
+            sig = known[v].signal
+            xs = ca.SX.sym("xs", sig.n_states)
+            x0 = sig.initial_state(t0)
+            for k in range(min(len(syms), int(min(sig.supplies, len(syms) - 1)) + 1)):
+                f = ca.Function("s", [t, ts, xs], [sig.derivative(k, t, ts, xs)])
+                values[syms[k].name()] = float(f(t0, t0 + 1e-9, x0))
+    return values
+
+
+def select_states(reduced: ReducedModel, t0: float = 0.0) -> IndexOneModel:
+    """Choose dummy derivatives and states; returns the index-1 model."""
+    flat = reduced.flat
+    table = SymbolTable(flat)
+    eqs = reduced.equations
+    n_orig = len(reduced.differentiations)
+    chains: list[list[int]] = []
+    for i in range(n_orig):
+        chain = [i]
+        while reduced.derivative_of[chain[-1]] >= 0:
+            chain.append(reduced.derivative_of[chain[-1]])
+        chains.append(chain)
+
+    point = evaluation_point(reduced, t0)
+    dummies: set[Node] = set()
+    levels: list[SelectionLevel] = []
+    depth = 1
+    group = [c[-1] for c in chains if len(c) > 1]
+    cands: list[Node] = sorted(
+        {
+            n
+            for e in group
+            for n in table.nodes_in(eqs[e].residual)
+            if n[0] in reduced.highest and n[1] == reduced.highest[n[0]] and n[1] >= 1
+        }
+    )
+    while group:
+        chosen = _choose(group, cands, reduced, table, point)
+        dummies.update(chosen)
+        levels.append(SelectionLevel(tuple(group), tuple(cands), tuple(chosen)))
+        depth += 1
+        group = [c[len(c) - depth] for c in chains if len(c) > depth]
+        cands = sorted((v, k - 1) for v, k in chosen if k - 1 >= 1)
+
+    states: list[Node] = []
+    unknowns: list[Node] = []
+    for v, h in sorted(reduced.highest.items()):
+        for k in range(h + 1):
+            node = (v, k)
+            if k < h and (v, k + 1) not in dummies:
+                states.append(node)
+            else:
+                unknowns.append(node)
+    if len(unknowns) != len(eqs):
+        raise StateSelectionError(
+            f"internal error in state selection: {len(eqs)} equations for "
+            f"{len(unknowns)} unknowns after choosing dummy derivatives"
+        )
+    return IndexOneModel(
+        reduced=reduced,
+        states=tuple(states),
+        unknowns=tuple(unknowns),
+        dummies=frozenset(dummies),
+        levels=tuple(levels),
+    )
+
+
+def _choose(
+    group: list[int],
+    cands: list[Node],
+    reduced: ReducedModel,
+    table: SymbolTable,
+    point: dict[str, float],
+) -> list[Node]:
+    """Pick ``len(group)`` candidates with a well-conditioned Jacobian submatrix."""
+    flat = reduced.flat
+    m = len(group)
+    if len(cands) < m:
+        raise StateSelectionError(
+            f"state selection failed: {m} differentiated equations but only {len(cands)} "
+            "candidate derivatives",
+            equations=tuple(reduced.equations[e].description for e in group),
+        )
+    jac = _numeric_jacobian(group, cands, reduced, table, point)
+    weights = np.array(
+        [
+            flat.variables[v].nominal * _PREFERENCE[flat.variables[v].state_select]
+            for v, _ in cands
+        ]
+    )
+    chosen = _pivot_columns(jac * weights, m)
+    if chosen is None:
+        # Singular at the start values: fall back to a generic (random) point, i.e. a
+        # structural choice, and let the run-time check catch a bad one.
+        rng = np.random.default_rng(12345)
+        generic = {k: v * (1 + 0.3 * rng.standard_normal()) + 0.1 * rng.standard_normal()
+                   for k, v in point.items()}
+        jac = _numeric_jacobian(group, cands, reduced, table, generic)
+        chosen = _pivot_columns(jac * weights, m)
+    if chosen is None:
+        raise StateSelectionError(
+            "state selection failed: these differentiated equations are singular with "
+            "respect to every choice of derivatives:\n"
+            + "\n".join(f"  - {reduced.equations[e].description}" for e in group),
+            equations=tuple(reduced.equations[e].description for e in group),
+        )
+    return [cands[j] for j in chosen]
+
+
+def _numeric_jacobian(group, cands, reduced, table, point):  # type: ignore[no-untyped-def]
+    res = ca.vertcat(*[reduced.equations[e].residual for e in group])
+    x = ca.vertcat(*[table.symbol(n) for n in cands])
+    jac = ca.jacobian(res, x)
+    syms = ca.symvar(jac)
+    f = ca.Function("selection_jacobian", [ca.vertcat(*syms)] if syms else [ca.SX(0, 1)], [jac])
+    vals = [point.get(s.name(), 0.0) for s in syms]
+    return np.array(f(vals))
+
+
+def _pivot_columns(jac: np.ndarray, m: int) -> list[int] | None:
+    rows = np.max(np.abs(jac), axis=1)
+    if np.any(rows == 0) or not np.all(np.isfinite(jac)):
+        return None
+    scaled = jac / rows[:, None]
+    _, r, piv = scipy.linalg.qr(scaled, pivoting=True, mode="economic")
+    diag = np.abs(np.diag(r))
+    if len(diag) < m or diag[m - 1] <= 1e-10 * max(diag[0], 1e-300):
+        return None
+    return sorted(int(j) for j in piv[:m])

@@ -1,0 +1,122 @@
+"""Tearing of algebraic loops (in the spirit of Carpanzano 2000).
+
+Inside a block, equations that are linear in exactly one remaining unknown are solved
+for it symbolically, preferring coefficients that are constants or parameters (they
+cannot vanish during a run). When no equation can be solved, one unknown is torn: it
+becomes an iteration variable of Newton's method. The tear is the candidate after which
+the most equations become solvable (a one-step lookahead). The equations left over are
+the residuals, as many as tears.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from backsim.compiler.structure import maximum_matching
+
+__all__ = ["tear", "solve_linear"]
+
+_SAFE, _VARIABLE = 2, 1
+
+
+def solve_linear(
+    residual: ca.SX, unknown: ca.SX, parameters: frozenset[str] = frozenset()
+) -> tuple[ca.SX, int] | None:
+    """Solve ``residual == 0`` for ``unknown`` if it appears linearly.
+
+    Returns ``(solution, quality)`` where quality is 2 for a coefficient free of
+    variables (a constant or made of the symbols named in ``parameters``) and 1
+    otherwise; None if not linear.
+    """
+    if not ca.depends_on(residual, unknown):
+        return None
+    coef = ca.jacobian(residual, unknown)
+    if ca.depends_on(coef, unknown) or coef.is_zero():
+        return None
+    rest = ca.substitute(residual, unknown, ca.SX(0))
+    safe = all(sym.name() in parameters for sym in ca.symvar(coef))
+    quality = _SAFE if safe else _VARIABLE
+    return ca.simplify(-rest / coef), quality
+
+
+
+
+def tear(
+    residuals: list[ca.SX], unknowns: list[ca.SX], parameters: frozenset[str] = frozenset()
+) -> tuple[list[tuple[int, int, ca.SX]], list[int], list[int]]:
+    """Tear one block.
+
+    Returns ``(solved, tears, residual_eqs)``: ``solved`` lists ``(equation, unknown,
+    expression)`` in evaluation order, where the expression may use tears, earlier solved
+    unknowns and anything outside the block; ``tears`` and ``residual_eqs`` index the
+    unknowns and equations left for Newton.
+    """
+    n = len(unknowns)
+    unknown_names = {s.name(): j for j, s in enumerate(unknowns)}
+    inc = [
+        {unknown_names[s.name()] for s in ca.symvar(r) if s.name() in unknown_names}
+        for r in residuals
+    ]
+    # Solvability of each (equation, unknown) pair, computed once.
+    sol: dict[tuple[int, int], tuple[ca.SX, int]] = {}
+    for i, r in enumerate(residuals):
+        for j in inc[i]:
+            got = solve_linear(r, unknowns[j], parameters)
+            if got is not None:
+                sol[(i, j)] = got
+
+    def propagate(open_eqs: set[int], open_vars: set[int]) -> list[tuple[int, int]]:
+        order = []
+        progress = True
+        while progress and open_vars:
+            progress = False
+            for quality in (_SAFE, _VARIABLE):
+                for i in sorted(open_eqs):
+                    left = inc[i] & open_vars
+                    if len(left) == 1:
+                        (j,) = left
+                        if (i, j) in sol and sol[(i, j)][1] >= quality:
+                            order.append((i, j))
+                            open_eqs.discard(i)
+                            open_vars.discard(j)
+                            progress = True
+                            break
+                if progress:
+                    break
+        return order
+
+    open_eqs, open_vars = set(range(n)), set(range(n))
+    order: list[tuple[int, int]] = []
+    tears: list[int] = []
+    order += propagate(open_eqs, open_vars)
+    while open_vars:
+        best, best_score = None, (-1, -1)
+        for j in sorted(open_vars):
+            trial_e, trial_v = set(open_eqs), set(open_vars) - {j}
+            steps = propagate(trial_e, trial_v)
+            safe = sum(1 for i, jj in steps if sol[(i, jj)][1] == _SAFE)
+            score = (len(steps), safe)
+            if score > best_score:
+                best, best_score = j, score
+        assert best is not None
+        tears.append(best)
+        open_vars.discard(best)
+        order += propagate(open_eqs, open_vars)
+    residual_eqs = sorted(open_eqs)
+
+    if tears and not _regular(residual_eqs, tears, order, inc):
+        return [], list(range(n)), list(range(n))
+    return [(i, j, sol[(i, j)][0]) for i, j in order], tears, residual_eqs
+
+
+def _regular(residual_eqs, tears, order, inc) -> bool:  # type: ignore[no-untyped-def]
+    """Structural check that the residuals determine the tears (through the chain)."""
+    depends: dict[int, set[int]] = {j: {j} for j in tears}
+    for i, j in order:
+        depends[j] = set().union(*(depends.get(u, set()) for u in inc[i] if u != j))
+    col = {t: c for c, t in enumerate(tears)}
+    incidence = [
+        {col[t] for u in inc[i] for t in depends.get(u, set())} for i in residual_eqs
+    ]
+    e2v, _ = maximum_matching(incidence, len(tears))
+    return len(e2v) == len(tears)

@@ -1,0 +1,221 @@
+"""Components, connectors and connections (Modelica connection semantics).
+
+A :class:`Component` declares variables, parameters, sub-components and equations, and
+connects connectors. A :class:`Connector` groups *potential* variables (made equal by a
+connection: pressure, position) and *flow* variables (summed to zero: volume flow,
+force). Signal connectors are plain variables with ``causality="input"`` or ``"output"``.
+
+A model can also be a flat list of equations: a single component with variables and
+equations and no connectors (as the paper writes its eqs. 12-15).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
+
+from backsim.model.expr import Equation
+from backsim.model.variables import Parameter, Variable, _check_name
+
+if TYPE_CHECKING:
+    from backsim.model.signal import Signal
+
+__all__ = ["Component", "Connector", "ModelError"]
+
+
+class ModelError(ValueError):
+    """A mistake in how a model is written (names the component and what to do)."""
+
+
+class Component:
+    """A model element with variables, parameters, equations and sub-components.
+
+    Subclass it and declare everything in ``__init__``::
+
+        class Mass(Component):
+            def __init__(self, name, m=1.0):
+                super().__init__(name)
+                self.m = self.parameter("m", m, unit="kg")
+                self.v = self.variable("v", unit="m/s")
+                self.f = self.variable("f", unit="N")
+                self.equations(self.m * der(self.v) == self.f)
+    """
+
+    def __init__(self, name: str, description: str = ""):
+        _check_name(name)
+        self.name = name
+        self.description = description
+        self.parent: Component | None = None
+        self._variables: dict[str, Variable] = {}
+        self._parameters: dict[str, Parameter] = {}
+        self._children: dict[str, Component] = {}
+        self._equations: list[Equation] = []
+        self._connections: list[tuple[object, object]] = []
+        self._bindings: list[tuple[Variable, Signal]] = []
+
+    # declarations ----------------------------------------------------------------------
+    def variable(self, name: str, **attributes: object) -> Variable:
+        """Declare a variable (see :class:`~backsim.model.variables.Variable`)."""
+        var = Variable(name, **attributes)  # type: ignore[arg-type]
+        return self._own(name, var)
+
+    def input(self, name: str, **attributes: object) -> Variable:
+        """Declare a signal input (a variable with ``causality="input"``)."""
+        return self.variable(name, causality="input", **attributes)
+
+    def output(self, name: str, **attributes: object) -> Variable:
+        """Declare a signal output (a variable with ``causality="output"``)."""
+        return self.variable(name, causality="output", **attributes)
+
+    def parameter(
+        self, name: str, value: float, *, unit: str = "", description: str = ""
+    ) -> Parameter:
+        """Declare a parameter with its value in SI units."""
+        par = Parameter(name, value, unit=unit, description=description)
+        self._check_free(name)
+        par.owner = self
+        self._parameters[name] = par
+        return par
+
+    def add(self, child: Component) -> Component:
+        """Add a sub-component (its variables are named ``child.name.variable``)."""
+        if not isinstance(child, Component):
+            raise ModelError(f"{self.path_or_name}: add() takes a Component, got {child!r}")
+        if child.parent is not None:
+            raise ModelError(
+                f"component {child.name!r} already belongs to {child.parent.path_or_name}"
+            )
+        self._check_free(child.name)
+        child.parent = self
+        self._children[child.name] = child
+        return child
+
+    def equations(self, *equations: Equation) -> None:
+        """Add equations ``lhs == rhs`` to this component."""
+        for eq in equations:
+            if not isinstance(eq, Equation):
+                raise ModelError(
+                    f"{self.path_or_name}: equations() takes equations written lhs == rhs, "
+                    f"got {eq!r}"
+                )
+            self._equations.append(eq)
+
+    def connect(self, a: object, b: object) -> None:
+        """Connect two connectors of the same type, or two signal variables."""
+        for end in (a, b):
+            if isinstance(end, Connector):
+                continue
+            if isinstance(end, Variable) and end.causality in ("input", "output"):
+                continue
+            raise ModelError(
+                f"{self.path_or_name}: connect() takes connectors or signal inputs/outputs, "
+                f"got {end!r}"
+            )
+        if type(a) is not type(b):
+            raise ModelError(
+                f"{self.path_or_name}: cannot connect {_describe(a)} to {_describe(b)}: "
+                "the connector types differ"
+            )
+        if isinstance(a, Variable) and isinstance(b, Variable):
+            if a.causality == "output" and b.causality == "output":
+                owners = (_owner_path(a), _owner_path(b))
+                if owners[0] != self.path_or_name and owners[1] != self.path_or_name:
+                    raise ModelError(
+                        f"{self.path_or_name}: cannot connect two outputs "
+                        f"{_describe(a)} and {_describe(b)}"
+                    )
+        self._connections.append((a, b))
+
+    def bind(self, variable: Variable, signal: Signal) -> None:
+        """Drive ``variable`` by a known signal (used by source blocks)."""
+        self._bindings.append((variable, signal))
+
+    # navigation ------------------------------------------------------------------------
+    @property
+    def path_or_name(self) -> str:
+        parts = []
+        node: Component | None = self
+        while node is not None and node.parent is not None:
+            parts.append(node.name)
+            node = node.parent
+        return ".".join(reversed(parts)) if parts else self.name
+
+    def children(self) -> Iterator[Component]:
+        return iter(self._children.values())
+
+    def find(self, path: str) -> Variable | Parameter | Component:
+        """The variable, parameter or sub-component at the dotted ``path``."""
+        node: Component = self
+        parts = path.split(".")
+        for i, part in enumerate(parts):
+            last = i == len(parts) - 1
+            if part in node._children:
+                node = node._children[part]
+                if last:
+                    return node
+                continue
+            if last and part in node._variables:
+                return node._variables[part]
+            if last and part in node._parameters:
+                return node._parameters[part]
+            known = sorted([*node._children, *node._variables, *node._parameters])
+            hint = _closest(part, known)
+            raise ModelError(
+                f"no {part!r} in {node.path_or_name or 'the model'} (looking up {path!r})"
+                + (f"; did you mean {hint!r}?" if hint else f"; it has {', '.join(known)}")
+            )
+        return node
+
+    # helpers ---------------------------------------------------------------------------
+    def _own(self, name: str, var: Variable) -> Variable:
+        self._check_free(name)
+        var.owner = self
+        self._variables[name] = var
+        return var
+
+    def _check_free(self, name: str) -> None:
+        if name in self._variables or name in self._parameters or name in self._children:
+            raise ModelError(f"{self.path_or_name}: the name {name!r} is declared twice")
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name!r})"
+
+
+class Connector(Component):
+    """A physical connector: potential variables and flow variables.
+
+    Subclass it and declare its variables with :meth:`potential` and :meth:`flow`.
+    Connecting connectors makes their potentials equal and their flows sum to zero;
+    a flow is positive when it goes *into* the component that owns the connector.
+    """
+
+    def potential(self, name: str, **attributes: object) -> Variable:
+        """Declare a potential (across) variable, e.g. pressure or position."""
+        return self.variable(name, kind="potential", **attributes)
+
+    def flow(self, name: str, **attributes: object) -> Variable:
+        """Declare a flow (through) variable, e.g. volume flow or force."""
+        return self.variable(name, kind="flow", **attributes)
+
+    def add(self, child: Component) -> Component:
+        raise ModelError(f"connector {self.name!r} cannot contain components")
+
+
+def _describe(end: object) -> str:
+    if isinstance(end, Component):
+        return f"{type(end).__name__} {end.path_or_name!r}"
+    if isinstance(end, Variable):
+        return f"signal {_owner_path(end)}.{end.name}"
+    return repr(end)
+
+
+def _owner_path(var: Variable) -> str:
+    owner = var.owner
+    return owner.path_or_name if isinstance(owner, Component) else "?"
+
+
+def _closest(name: str, candidates: list[str]) -> str | None:
+    import difflib
+
+    match = difflib.get_close_matches(name, candidates, n=1, cutoff=0.6)
+    return match[0] if match else None

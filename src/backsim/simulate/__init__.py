@@ -1,0 +1,64 @@
+"""Simulation of compiled models (forward and backward alike)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+
+from backsim.compiler import Compilation, compile_model
+from backsim.model.model import Model
+from backsim.simulate.errors import InitializationError, SimulationError
+from backsim.simulate.result import Result
+from backsim.simulate.simulator import SimulationOptions, Simulator
+
+__all__ = [
+    "build",
+    "simulate",
+    "Simulator",
+    "SimulationOptions",
+    "Result",
+    "SimulationError",
+    "InitializationError",
+]
+
+
+def build(
+    model: Model,
+    t_end: float,
+    *,
+    t_start: float = 0.0,
+    init: str = "steady",
+    output_step: float | None = None,
+    n_points: int = 501,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    max_step: float | None = None,
+) -> Simulator:
+    """Compile ``model`` and prepare its integrators; returns a reusable simulator.
+
+    ``init``: ``"steady"`` (all state derivatives zero, except for variables declared
+    ``fixed=True``, which start at their start value) or ``"start"`` (every state at its
+    start value).
+    """
+    tic = time.perf_counter()
+    comp: Compilation = compile_model(model, init=init, t0=t_start)
+    options = SimulationOptions(
+        t_end=t_end,
+        t_start=t_start,
+        output_step=output_step,
+        n_points=n_points,
+        rtol=rtol,
+        atol=atol,
+        max_step=max_step,
+    )
+    sim = Simulator(comp.compiled, options, comp.info())
+    sim.compilation = comp  # type: ignore[attr-defined]
+    sim.build_s = time.perf_counter() - tic  # type: ignore[attr-defined]
+    return sim
+
+
+def simulate(
+    model: Model, t_end: float, parameters: Mapping[str, float] | None = None, **options
+) -> Result:
+    """Build and run once (see :func:`build` for the options)."""
+    return build(model, t_end, **options).run(parameters)

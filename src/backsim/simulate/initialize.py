@@ -1,0 +1,87 @@
+"""Consistent initialization, block by block along the BLT of the initial problem.
+
+Each torn block is solved by a damped Newton method on its tearing variables, starting
+from the start values; explicit blocks are evaluated directly. A failing block is
+reported with its equations, its unknowns and their last values.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from backsim.compiler.codegen import CompiledModel
+from backsim.simulate.errors import InitializationError
+
+__all__ = ["initial_point"]
+
+
+def initial_point(
+    compiled: CompiledModel,
+    params: np.ndarray,
+    t0: float,
+    xs0: np.ndarray,
+    x_start: np.ndarray,
+    guess: np.ndarray,
+    t_seg: float,
+    tol: float = 1e-10,
+    max_iter: int = 100,
+) -> np.ndarray:
+    """Values of all nodes at ``t0`` (in ``compiled.init_nodes`` order)."""
+    w = np.array(guess, dtype=float)
+    p_all = params
+    for block in compiled.init_blocks:
+        if not block.tears:
+            _, _, vals = block.function(np.zeros(0), w, p_all, t0, t_seg, xs0, x_start)
+            w[list(block.targets)] = np.asarray(vals).ravel()
+            continue
+        idx = list(block.tears)
+        z = w[idx].copy()
+        scale = np.asarray(block.nominal)
+        ok = False
+        r = np.asarray(block.function(z, w, p_all, t0, t_seg, xs0, x_start)[0]).ravel()
+        for _ in range(max_iter):
+            r, jac, _ = block.function(z, w, p_all, t0, t_seg, xs0, x_start)
+            r = np.asarray(r).ravel()
+            jac = np.asarray(jac)
+            if not np.all(np.isfinite(r)):
+                break
+            try:
+                step = np.linalg.lstsq(jac, -r, rcond=None)[0]
+            except np.linalg.LinAlgError:
+                break
+            norm0 = np.linalg.norm(r)
+            lam = 1.0
+            while lam > 1e-6:
+                zn = z + lam * step
+                rn = np.asarray(block.function(zn, w, p_all, t0, t_seg, xs0, x_start)[0]).ravel()
+                if np.all(np.isfinite(rn)) and np.linalg.norm(rn) <= (1 - 1e-4 * lam) * norm0:
+                    break
+                lam *= 0.5
+            z = zn
+            if np.all(np.abs(lam * step) <= tol * (np.abs(z) + scale)):
+                rn = np.asarray(block.function(z, w, p_all, t0, t_seg, xs0, x_start)[0])
+                if np.all(np.isfinite(rn)):
+                    ok = True
+                    break
+        if not ok:
+            last = _block_values(block, w, z)
+            values = ", ".join(f"{n} = {v:.6g}" for n, v in zip(block.names, last))
+            raise InitializationError(
+                f"initialization failed at t = {t0:g} s in a block of {len(block.names)} "
+                f"equations (Newton did not converge; residual {np.linalg.norm(r):.3g}):\n"
+                + "\n".join(f"  - {d}" for d in block.description)
+                + f"\n  unknowns and last values: {values}\n"
+                "  Give better start values for these unknowns, or check the equations.",
+                time=t0,
+            )
+        w[idx] = z
+        _, _, vals = block.function(z, w, p_all, t0, t_seg, xs0, x_start)
+        if block.targets:
+            w[list(block.targets)] = np.asarray(vals).ravel()
+    return w
+
+
+def _block_values(block, w, z):  # type: ignore[no-untyped-def]
+    out = w.copy()
+    out[list(block.tears)] = z
+    return [out[i] for i in list(block.tears) + list(block.targets)]

@@ -1,0 +1,69 @@
+"""Simulation results: every variable by its hierarchical name, as arrays and a table."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Result"]
+
+
+@dataclass(frozen=True, eq=False)
+class Result(Mapping[str, np.ndarray]):
+    """Time series of a simulation.
+
+    ``result["cylinder.p_A"]`` is an array over ``result.time``; ``result.table`` a
+    :class:`pandas.DataFrame` indexed by time. ``units`` maps names to unit strings.
+    ``complete`` is False when the run stopped early (``message`` says why).
+    """
+
+    time: np.ndarray
+    values: dict[str, np.ndarray]
+    units: dict[str, str] = field(default_factory=dict)
+    states: tuple[str, ...] = ()
+    prescribed: tuple[str, ...] = ()
+    parameters: dict[str, float] = field(default_factory=dict)
+    complete: bool = True
+    message: str = ""
+    simulate_s: float = 0.0
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.values[name]
+        except KeyError:
+            import difflib
+
+            close = difflib.get_close_matches(name, list(self.values), n=3)
+            hint = f"; did you mean {', '.join(close)}?" if close else ""
+            raise KeyError(f"no variable {name!r} in the result{hint}") from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.values)
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+    @property
+    def table(self):  # type: ignore[no-untyped-def]
+        """All variables as a :class:`pandas.DataFrame` indexed by time [s]."""
+        import pandas as pd
+
+        df = pd.DataFrame(self.values, index=pd.Index(self.time, name="time"))
+        return df
+
+    def at(self, name: str, t: float) -> float:
+        """Value of ``name`` at time ``t``, linearly interpolated."""
+        return float(np.interp(t, self.time, self[name]))
+
+    def integral(self, name: str, t0: float | None = None, t1: float | None = None) -> float:
+        """Trapezoidal integral of ``name`` over [t0, t1] (for checks; meters integrate
+        exactly with the model)."""
+        t, y = self.time, self[name]
+        mask = np.ones_like(t, dtype=bool)
+        if t0 is not None:
+            mask &= t >= t0
+        if t1 is not None:
+            mask &= t <= t1
+        return float(np.trapezoid(y[mask], t[mask]))

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from backsim.compiler.aliases import eliminate_aliases
 from backsim.compiler.blt import sort_blocks
 from backsim.compiler.codegen import CompiledModel, generate
+from backsim.compiler.discontinuities import lock_modes
 from backsim.compiler.dummy_derivatives import select_states
 from backsim.compiler.errors import BuildError, DerivativeError, StructuralError
 from backsim.compiler.flatten import flatten
@@ -31,6 +32,7 @@ __all__ = [
     "DerivativeError",
     "flatten",
     "eliminate_aliases",
+    "lock_modes",
     "check_structure",
     "reduce_index",
     "check_derivative_counts",
@@ -58,9 +60,7 @@ class Compilation:
         for al in flat.aliases:
             target = flat.variables[al.variable].name
             for k in range(len(flat.symbols[al.variable])):
-                aliases.append(
-                    (derivative_name(al.name, k), derivative_name(target, k), al.sign)
-                )
+                aliases.append((derivative_name(al.name, k), derivative_name(target, k), al.sign))
         units = {v.name: v.unit for v in flat.variables}
         units.update({al.name: al.info.unit for al in flat.aliases})
         prescribed = [flat.variables[k.variable].name for k in flat.known]
@@ -110,6 +110,7 @@ def compile_model(model: Model, *, init: str = "steady", t0: float = 0.0) -> Com
 
     flat = timed("flatten", flatten, model)
     flat = timed("aliases", eliminate_aliases, flat)
+    flat = timed("modes", lock_modes, flat)
     flat = timed("structure", check_structure, flat)
     reduced = timed("pantelides", reduce_index, flat)
     check_derivative_counts(reduced)

@@ -106,9 +106,7 @@ def eliminate_aliases(flat: FlatModel) -> FlatModel:
             )
         equations.append(replace(eq, residual=res, base=len(equations)))
 
-    known_new = tuple(
-        KnownSignal(new_index[k.variable], k.signal, k.origin) for k in flat.known
-    )
+    known_new = tuple(KnownSignal(new_index[k.variable], k.signal, k.origin) for k in flat.known)
     return replace(
         flat,
         variables=tuple(infos[r] for r in roots),

@@ -65,12 +65,14 @@ def sort_equations(
             equations=tuple(lonely_e),
             variables=tuple(lonely_v),
         ) from None
+    safe = frozenset(table.parameters)
+    risky = table.risky_names()
     blocks = []
     for eq_idx, var_idx in parts:
         nodes = [unknowns[j] for j in var_idx]
         residuals = [equations[i].residual for i in eq_idx]
         syms = [table.symbol(n) for n in nodes]
-        solved, tears, res_idx = tear(residuals, syms, frozenset(table.parameters))
+        solved, tears, res_idx = tear(residuals, syms, safe, risky)
         blocks.append(
             Block(
                 equations=tuple(eq_idx),

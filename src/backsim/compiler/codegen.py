@@ -9,7 +9,8 @@ index-1 DAE for SUNDIALS::
 where ``x`` holds the selected states and the signal states and ``z`` the tearing
 variables. States and tears are scaled by their nominal values inside the solver.
 ``p`` is the vector of parameters followed by ``t_seg``, a time inside the current
-segment between source discontinuities (see :mod:`backsim.model.signal`).
+segment between source discontinuities (see :mod:`backsim.model.signal`), and the mode
+values of the locked switches (see :mod:`backsim.compiler.discontinuities`).
 
 The initialization problem is generated the same way: all nodes are unknown, and the
 initial conditions (fixed start values or steady state) are added; it is BLT-sorted
@@ -39,7 +40,7 @@ INIT_MODES = ("steady", "start")
 class InitBlock:
     """One step of the initialization: explicit values, or a Newton solve for tears."""
 
-    function: ca.Function  # (tears, w, p, t, xs, x_start) -> (residual, jacobian, values)
+    function: ca.Function  # (tears, w, p_all, t, xs, x_start) -> (residual, jacobian, values)
     tears: tuple[int, ...]  # positions in w of the tear nodes
     targets: tuple[int, ...]  # positions in w of the values computed
     description: tuple[str, ...]  # equations of the block
@@ -72,6 +73,9 @@ class CompiledModel:
     init_guess: np.ndarray  # start values of all init nodes
     breakpoints: tuple[float, ...]
     selection_check: ca.Function | None  # (t, x, z, p) -> smallest pivot per level
+    switching: ca.Function  # (t, x, z, p) -> switching functions of the modes
+    init_switching: ca.Function  # (w, p, t, xs) -> switching functions at the start
+    n_parameters: int
 
 
 def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
@@ -84,6 +88,8 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
     t = flat.time
     t_seg = ca.SX.sym("t_seg")
     p = ca.vertcat(*flat.parameter_symbols) if flat.parameter_symbols else ca.SX(0, 1)
+    modes = ca.vertcat(*flat.mode_symbols) if flat.modes else ca.SX(0, 1)
+    p_all = ca.vertcat(p, t_seg, modes)
 
     # Signal states and the exact expressions of known signals and their derivatives.
     known_syms: list[ca.SX] = []
@@ -116,11 +122,13 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
 
     v_syms = known_syms + [s for s, _ in solved]
     v_defs = known_defs + [e for _, e in solved]
-    ex = ode_syms + residuals + out_syms
+    switching = [m.switching for m in flat.modes]
+    ex = ode_syms + residuals + out_syms + switching
     _, ex = ca.substitute_inplace(v_syms, v_defs, ex, False)
     ode = ex[: len(states)]
     alg = ex[len(states) : len(states) + len(residuals)]
-    outs = ex[len(states) + len(residuals) :]
+    outs = ex[len(states) + len(residuals) : len(states) + len(residuals) + len(out_syms)]
+    g_exprs = ex[len(states) + len(residuals) + len(out_syms) :]
 
     x_all = ca.vertcat(*x_model, xs)
     x_scale = np.array(
@@ -133,7 +141,6 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
     z_all = ca.vertcat(*z_syms) if z_syms else ca.SX(0, 1)
     xt = ca.SX.sym("x_scaled", x_all.numel())
     zt = ca.SX.sym("z_scaled", z_all.numel())
-    p_all = ca.vertcat(p, t_seg)
     unscale = [x_all, z_all], [xt * x_scale, zt * z_scale]
     ode_all = ca.vertcat(*ode, *xs_rhs) / x_scale
     dae = {
@@ -149,11 +156,14 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
         [t, x_all, z_all, p_all],
         [ca.vertcat(*outs, *known_values(flat, known_syms, known_defs, table))],
     )
+    g_fun = ca.Function(
+        "switching", [t, x_all, z_all, p_all], [ca.vertcat(*g_exprs) if g_exprs else ca.SX(0, 1)]
+    )
     known_names = [flat.node_name(table.node(s)) for s in known_syms]  # type: ignore[arg-type]
     output_names = tuple(flat.node_name(n) for n in out_nodes) + tuple(known_names)
 
-    init_blocks, init_nodes, state_pos, tear_pos = _initialization(
-        sorted_model, table, init, known_syms, known_defs, t, t_seg, xs, p
+    init_blocks, init_g, init_nodes, state_pos, tear_pos = _initialization(
+        sorted_model, table, init, known_syms, known_defs, t, xs, p_all
     )
     breaks = sorted({b for ks in flat.known for b in ks.signal.breakpoints()})
     return CompiledModel(
@@ -178,6 +188,9 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
         init_guess=np.array([_start(flat, _node_of(table, n)) for n in init_nodes]),
         breakpoints=tuple(breaks),
         selection_check=None,
+        switching=g_fun,
+        init_switching=init_g,
+        n_parameters=len(flat.parameters),
     )
 
 
@@ -196,7 +209,7 @@ def _start(flat, node: Node) -> float:  # type: ignore[no-untyped-def]
     return flat.variables[v].start if k == 0 else 0.0
 
 
-def _initialization(sorted_model, table, mode, known_syms, known_defs, t, t_seg, xs, p):  # type: ignore[no-untyped-def]
+def _initialization(sorted_model, table, mode, known_syms, known_defs, t, xs, p):  # type: ignore[no-untyped-def]
     """Build the block-by-block initialization problem."""
     model = sorted_model.model
     flat = model.flat
@@ -233,7 +246,7 @@ def _initialization(sorted_model, table, mode, known_syms, known_defs, t, t_seg,
         vals = ca.substitute(vals, base_v, base_d)
         f = ca.Function(
             f"init_explicit{len(out)}",
-            [ca.SX(0, 1), w, p, t, t_seg, xs, x_start],
+            [ca.SX(0, 1), w, p, t, xs, x_start],
             [ca.SX(0, 1), ca.SX(0, 0), ca.vertcat(*vals)],
         )
         out.append(
@@ -266,7 +279,7 @@ def _initialization(sorted_model, table, mode, known_syms, known_defs, t, t_seg,
         r = ca.vertcat(*res)
         f = ca.Function(
             f"init_block{len(out)}",
-            [tz, w, p, t, t_seg, xs, x_start],
+            [tz, w, p, t, xs, x_start],
             [r, ca.jacobian(r, tz), ca.vertcat(*vals) if vals else ca.SX(0, 1)],
         )
         out.append(
@@ -281,8 +294,12 @@ def _initialization(sorted_model, table, mode, known_syms, known_defs, t, t_seg,
         )
     flush()
     dae_tears = [n for blk in sorted_model.blocks for n in blk.tears]
+    g = [m.switching for m in flat.modes]
+    g = ca.substitute(g, base_v, base_d) if g else []
+    init_g = ca.Function("init_switching", [w, p, t, xs], [ca.vertcat(*g) if g else ca.SX(0, 1)])
     return (
         tuple(out),
+        init_g,
         tuple(flat.node_name(n) for n in nodes),
         tuple(pos[n] for n in states),
         tuple(pos[n] for n in dae_tears),

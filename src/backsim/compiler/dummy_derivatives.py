@@ -48,6 +48,11 @@ def evaluation_point(reduced: ReducedModel, t0: float = 0.0) -> dict[str, float]
             for k in range(min(len(syms), int(min(sig.supplies, len(syms) - 1)) + 1)):
                 f = ca.Function("s", [t, ts, xs], [sig.derivative(k, t, ts, xs)])
                 values[syms[k].name()] = float(f(t0, t0 + 1e-9, x0))
+    for mode in flat.modes:
+        syms = ca.symvar(mode.switching)
+        g = ca.Function("switching", [ca.vertcat(*syms)], [mode.switching]) if syms else None
+        value = float(g([values.get(s.name(), 0.0) for s in syms])) if g else 0.0
+        values[mode.symbol.name()] = 1.0 if value >= 0 else 0.0
     return values
 
 
@@ -126,18 +131,17 @@ def _choose(
         )
     jac = _numeric_jacobian(group, cands, reduced, table, point)
     weights = np.array(
-        [
-            flat.variables[v].nominal * _PREFERENCE[flat.variables[v].state_select]
-            for v, _ in cands
-        ]
+        [flat.variables[v].nominal * _PREFERENCE[flat.variables[v].state_select] for v, _ in cands]
     )
     chosen = _pivot_columns(jac * weights, m)
     if chosen is None:
         # Singular at the start values: fall back to a generic (random) point, i.e. a
         # structural choice, and let the run-time check catch a bad one.
         rng = np.random.default_rng(12345)
-        generic = {k: v * (1 + 0.3 * rng.standard_normal()) + 0.1 * rng.standard_normal()
-                   for k, v in point.items()}
+        generic = {
+            k: v * (1 + 0.3 * rng.standard_normal()) + 0.1 * rng.standard_normal()
+            for k, v in point.items()
+        }
         jac = _numeric_jacobian(group, cands, reduced, table, generic)
         chosen = _pivot_columns(jac * weights, m)
     if chosen is None:

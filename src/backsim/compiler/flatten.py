@@ -67,9 +67,7 @@ def flatten(model: Model) -> FlatModel:
                 component=comp,
             )
         )
-        syms = tuple(
-            ca.SX.sym(derivative_name(full, k)) for k in range(var.max_order + 1)
-        )
+        syms = tuple(ca.SX.sym(derivative_name(full, k)) for k in range(var.max_order + 1))
         symbols.append(syms)
         for k in range(var.max_order + 1):
             old.append(var.derivative_symbol(k))
@@ -108,9 +106,7 @@ def flatten(model: Model) -> FlatModel:
     for eq in _connection_equations(got, system):
         lhs, rhs = rename(eq.lhs), rename(eq.rhs)
         check_owned(lhs - rhs, eq.label)
-        equations.append(
-            EquationInfo(lhs - rhs, f"{lhs} == {rhs}", eq.label, len(equations), 0)
-        )
+        equations.append(EquationInfo(lhs - rhs, f"{lhs} == {rhs}", eq.label, len(equations), 0))
 
     known: dict[int, KnownSignal] = {}
     for var, signal, origin in got.bindings + [
@@ -185,7 +181,7 @@ def _connection_equations(got: _Collected, system: Component) -> list[Equation]:
     sets: dict[tuple[int, str], list[tuple[int, str]]] = {}
     for key in members:
         sets.setdefault(find(key), []).append(key)
-    for root, keys in sets.items():
+    for keys in sets.values():
         label = f"connection set of {', '.join(members[k].path_or_name for k in keys)}"
         first = members[keys[0]]
         for name, var in first._variables.items():

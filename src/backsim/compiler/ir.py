@@ -130,6 +130,12 @@ class FlatModel:
     known: tuple[KnownSignal, ...]
     time: ca.SX
     aliases: tuple[Alias, ...] = ()
+    #: Locked non-smooth switches (:mod:`backsim.compiler.discontinuities`).
+    modes: tuple = ()
+
+    @property
+    def mode_symbols(self) -> tuple[ca.SX, ...]:
+        return tuple(m.symbol for m in self.modes)
 
     @property
     def known_index(self) -> dict[int, KnownSignal]:

@@ -24,6 +24,12 @@ class SymbolTable:
                 self._node[s.name()] = (v, k)
         self.parameters = {s.name() for s in flat.parameter_symbols}
         self.time_name = flat.time.name()
+        self.modes = {m.symbol.name() for m in flat.modes}
+
+    def risky_names(self) -> frozenset[str]:
+        """Symbols that may vanish during a run: derivatives and modes."""
+        ders = {name for name, (_, k) in self._node.items() if k >= 1}
+        return frozenset(ders | self.modes)
 
     def node(self, sym: ca.SX) -> Node | None:
         """The node of a variable symbol, or None for parameters and time."""

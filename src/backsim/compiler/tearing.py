@@ -16,17 +16,22 @@ from backsim.compiler.structure import maximum_matching
 
 __all__ = ["tear", "solve_linear"]
 
-_SAFE, _VARIABLE = 2, 1
+# Coefficient quality: constants and parameters cannot vanish during a run; variables
+# rarely do; derivatives vanish at every steady state and modes in every dead band.
+_SAFE, _VARIABLE, _RISKY = 3, 2, 1
 
 
 def solve_linear(
-    residual: ca.SX, unknown: ca.SX, parameters: frozenset[str] = frozenset()
+    residual: ca.SX,
+    unknown: ca.SX,
+    parameters: frozenset[str] = frozenset(),
+    risky: frozenset[str] = frozenset(),
 ) -> tuple[ca.SX, int] | None:
     """Solve ``residual == 0`` for ``unknown`` if it appears linearly.
 
-    Returns ``(solution, quality)`` where quality is 2 for a coefficient free of
-    variables (a constant or made of the symbols named in ``parameters``) and 1
-    otherwise; None if not linear.
+    Returns ``(solution, quality)``: quality 3 for a coefficient made of constants and the
+    symbols named in ``parameters``, 1 if it uses a symbol named in ``risky``
+    (derivatives, modes), 2 otherwise; None if the unknown does not appear linearly.
     """
     if not ca.depends_on(residual, unknown):
         return None
@@ -34,15 +39,21 @@ def solve_linear(
     if ca.depends_on(coef, unknown) or coef.is_zero():
         return None
     rest = ca.substitute(residual, unknown, ca.SX(0))
-    safe = all(sym.name() in parameters for sym in ca.symvar(coef))
-    quality = _SAFE if safe else _VARIABLE
+    names = [sym.name() for sym in ca.symvar(coef)]
+    if all(n in parameters for n in names):
+        quality = _SAFE
+    elif any(n in risky for n in names):
+        quality = _RISKY
+    else:
+        quality = _VARIABLE
     return ca.simplify(-rest / coef), quality
 
 
-
-
 def tear(
-    residuals: list[ca.SX], unknowns: list[ca.SX], parameters: frozenset[str] = frozenset()
+    residuals: list[ca.SX],
+    unknowns: list[ca.SX],
+    parameters: frozenset[str] = frozenset(),
+    risky: frozenset[str] = frozenset(),
 ) -> tuple[list[tuple[int, int, ca.SX]], list[int], list[int]]:
     """Tear one block.
 
@@ -61,7 +72,7 @@ def tear(
     sol: dict[tuple[int, int], tuple[ca.SX, int]] = {}
     for i, r in enumerate(residuals):
         for j in inc[i]:
-            got = solve_linear(r, unknowns[j], parameters)
+            got = solve_linear(r, unknowns[j], parameters, risky)
             if got is not None:
                 sol[(i, j)] = got
 
@@ -70,7 +81,7 @@ def tear(
         progress = True
         while progress and open_vars:
             progress = False
-            for quality in (_SAFE, _VARIABLE):
+            for quality in (_SAFE, _VARIABLE, _RISKY):
                 for i in sorted(open_eqs):
                     left = inc[i] & open_vars
                     if len(left) == 1:
@@ -94,8 +105,8 @@ def tear(
         for j in sorted(open_vars):
             trial_e, trial_v = set(open_eqs), set(open_vars) - {j}
             steps = propagate(trial_e, trial_v)
-            safe = sum(1 for i, jj in steps if sol[(i, jj)][1] == _SAFE)
-            score = (len(steps), safe)
+            quality = sum(sol[(i, jj)][1] for i, jj in steps)
+            score = (len(steps), quality)
             if score > best_score:
                 best, best_score = j, score
         assert best is not None
@@ -115,8 +126,6 @@ def _regular(residual_eqs, tears, order, inc) -> bool:  # type: ignore[no-untype
     for i, j in order:
         depends[j] = set().union(*(depends.get(u, set()) for u in inc[i] if u != j))
     col = {t: c for c, t in enumerate(tears)}
-    incidence = [
-        {col[t] for u in inc[i] for t in depends.get(u, set())} for i in residual_eqs
-    ]
+    incidence = [{col[t] for u in inc[i] for t in depends.get(u, set())} for i in residual_eqs]
     e2v, _ = maximum_matching(incidence, len(tears))
     return len(e2v) == len(tears)

@@ -38,7 +38,7 @@ def as_sx(value: ExprLike) -> ca.SX:
 class Expr:
     """A scalar symbolic expression (a thin wrapper around ``casadi.SX``)."""
 
-    __slots__ = ("sx", "origin")
+    __slots__ = ("origin", "sx")
     __hash__ = None  # type: ignore[assignment]  # == builds an Equation
 
     def __init__(self, sx: ca.SX, origin: tuple[Variable, int] | None = None):

@@ -57,7 +57,7 @@ atan.__doc__ = "Arc tangent [rad]."
 tanh = _unary(ca.tanh)
 sinh = _unary(ca.sinh)
 cosh = _unary(ca.cosh)
-abs = _unary(ca.fabs)  # noqa: A001 - the engineer's name for it
+abs = _unary(ca.fabs)
 abs.__doc__ = "Absolute value (kink at 0)."
 sign = _unary(ca.sign)
 sign.__doc__ = "Sign function (jump at 0; use smooth_sign on a differentiated path)."
@@ -68,12 +68,12 @@ def atan2(y: ExprLike, x: ExprLike) -> Expr:
     return Expr(ca.atan2(as_sx(y), as_sx(x)))
 
 
-def min(a: ExprLike, b: ExprLike) -> Expr:  # noqa: A001
+def min(a: ExprLike, b: ExprLike) -> Expr:
     """Smaller of two values (kink where they are equal)."""
     return Expr(ca.fmin(as_sx(a), as_sx(b)))
 
 
-def max(a: ExprLike, b: ExprLike) -> Expr:  # noqa: A001
+def max(a: ExprLike, b: ExprLike) -> Expr:
     """Larger of two values (kink where they are equal)."""
     return Expr(ca.fmax(as_sx(a), as_sx(b)))
 

@@ -49,19 +49,19 @@ class Variable(Expr):
     """
 
     __slots__ = (
-        "name",
-        "start",
-        "unit",
-        "nominal",
-        "min",
-        "max",
-        "fixed",
-        "state_select",
-        "causality",
-        "kind",
-        "description",
-        "owner",
         "_ders",
+        "causality",
+        "description",
+        "fixed",
+        "kind",
+        "max",
+        "min",
+        "name",
+        "nominal",
+        "owner",
+        "start",
+        "state_select",
+        "unit",
     )
 
     def __init__(
@@ -130,7 +130,7 @@ class Parameter(Expr):
     ``value`` is in SI units (the unit string is metadata for tables and messages).
     """
 
-    __slots__ = ("name", "value", "unit", "description", "owner")
+    __slots__ = ("description", "name", "owner", "unit", "value")
 
     def __init__(self, name: str, value: float, *, unit: str = "", description: str = ""):
         _check_name(name)

@@ -28,19 +28,19 @@ def initial_point(
 ) -> np.ndarray:
     """Values of all nodes at ``t0`` (in ``compiled.init_nodes`` order)."""
     w = np.array(guess, dtype=float)
-    p_all = params
+    p_all = params  # parameters, t_seg and modes
     for block in compiled.init_blocks:
         if not block.tears:
-            _, _, vals = block.function(np.zeros(0), w, p_all, t0, t_seg, xs0, x_start)
+            _, _, vals = block.function(np.zeros(0), w, p_all, t0, xs0, x_start)
             w[list(block.targets)] = np.asarray(vals).ravel()
             continue
         idx = list(block.tears)
         z = w[idx].copy()
         scale = np.asarray(block.nominal)
         ok = False
-        r = np.asarray(block.function(z, w, p_all, t0, t_seg, xs0, x_start)[0]).ravel()
+        r = np.asarray(block.function(z, w, p_all, t0, xs0, x_start)[0]).ravel()
         for _ in range(max_iter):
-            r, jac, _ = block.function(z, w, p_all, t0, t_seg, xs0, x_start)
+            r, jac, _ = block.function(z, w, p_all, t0, xs0, x_start)
             r = np.asarray(r).ravel()
             jac = np.asarray(jac)
             if not np.all(np.isfinite(r)):
@@ -53,13 +53,13 @@ def initial_point(
             lam = 1.0
             while lam > 1e-6:
                 zn = z + lam * step
-                rn = np.asarray(block.function(zn, w, p_all, t0, t_seg, xs0, x_start)[0]).ravel()
+                rn = np.asarray(block.function(zn, w, p_all, t0, xs0, x_start)[0]).ravel()
                 if np.all(np.isfinite(rn)) and np.linalg.norm(rn) <= (1 - 1e-4 * lam) * norm0:
                     break
                 lam *= 0.5
             z = zn
             if np.all(np.abs(lam * step) <= tol * (np.abs(z) + scale)):
-                rn = np.asarray(block.function(z, w, p_all, t0, t_seg, xs0, x_start)[0])
+                rn = np.asarray(block.function(z, w, p_all, t0, xs0, x_start)[0])
                 if np.all(np.isfinite(rn)):
                     ok = True
                     break
@@ -75,7 +75,7 @@ def initial_point(
                 time=t0,
             )
         w[idx] = z
-        _, _, vals = block.function(z, w, p_all, t0, t_seg, xs0, x_start)
+        _, _, vals = block.function(z, w, p_all, t0, xs0, x_start)
         if block.targets:
             w[list(block.targets)] = np.asarray(vals).ravel()
     return w

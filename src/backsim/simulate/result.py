@@ -28,6 +28,8 @@ class Result(Mapping[str, np.ndarray]):
     complete: bool = True
     message: str = ""
     simulate_s: float = 0.0
+    #: Events: (time [s], the switch that changed), in order.
+    events: tuple[tuple[float, str], ...] = ()
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:

@@ -1,15 +1,22 @@
 """The simulator: stiff integration of a compiled model, forward or backward alike.
 
-The time span is split at the known discontinuities of the sources (steps, kinks of
-tables); each segment has its own SUNDIALS integrator (IDAS for a DAE with tearing
-variables, CVODES for an ODE), built once. A run with other parameter values reuses them:
-no symbolic work and no compilation.
+The integration runs in macro steps over the output grid with SUNDIALS (IDAS for a DAE
+with tearing variables, CVODES for an ODE), on a normalized time so that one integrator,
+built once, serves any interval. It restarts
+
+- at the known discontinuities of the sources (steps, kinks of tables), where the
+  segment time ``t_seg`` that selects the source's piece changes, and
+- at events: when a switching function of a locked non-smooth function changes sign
+  (:mod:`backsim.compiler.discontinuities`), located by bisection to ~1e-9 s, where the
+  mode flips.
+
+A run with other parameter values reuses everything: no symbolic work, no compilation.
 """
 
 from __future__ import annotations
 
 import time as _time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import casadi as ca
@@ -29,8 +36,9 @@ class SimulationOptions:
     """Integration settings.
 
     ``rtol``/``atol``: tolerances (``atol`` applies to states scaled by their nominal
-    values); ``output_step`` [s] or ``n_points``: the output grid; ``max_num_steps``:
-    step limit per segment.
+    values); ``output_step`` [s] or ``n_points``: the output grid; ``macro_points``:
+    output points per integrator call; ``max_num_steps``: step limit per call;
+    ``event_tol`` [s]: how closely events are located.
     """
 
     t_end: float
@@ -39,8 +47,11 @@ class SimulationOptions:
     n_points: int = 501
     rtol: float = 1e-8
     atol: float = 1e-10
-    max_num_steps: int = 200_000
+    max_num_steps: int = 100_000
     max_step: float | None = None
+    macro_points: int = 25
+    event_tol: float = 1e-9
+    max_events: int = 10_000
 
 
 class Simulator:
@@ -48,40 +59,49 @@ class Simulator:
 
     def __init__(self, compiled: CompiledModel, options: SimulationOptions, info: dict):
         if not options.t_end > options.t_start:
-            raise BuildError(
-                f"t_end ({options.t_end}) must be after t_start ({options.t_start})"
-            )
+            raise BuildError(f"t_end ({options.t_end}) must be after t_start ({options.t_start})")
         self.compiled = compiled
         self.options = options
         self.info = info
         t0, t1 = options.t_start, options.t_end
         if options.output_step is not None:
-            n = int(round((t1 - t0) / options.output_step))
+            if options.output_step <= 0:
+                raise BuildError(f"output_step must be positive, got {options.output_step}")
+            n = round((t1 - t0) / options.output_step)
             grid = t0 + options.output_step * np.arange(n + 1)
             grid = grid[grid <= t1 + 1e-12]
         else:
             grid = np.linspace(t0, t1, options.n_points)
-        edges = [t0] + [b for b in compiled.breakpoints if t0 < b < t1] + [t1]
-        self.time = np.unique(np.concatenate([grid, edges]))
-        self.segments = []
-        has_z = compiled.dae["z"].numel() > 0
-        solver = "idas" if has_z else "cvodes"
-        dae = {k: v for k, v in compiled.dae.items() if has_z or k not in ("z", "alg")}
+        self.edges = np.array([t0] + [b for b in compiled.breakpoints if t0 < b < t1] + [t1])
+        self.time = _merge_close(np.concatenate([grid, self.edges]), self.edges)
+
+        dae = compiled.dae
+        self.has_z = dae["z"].numel() > 0
+        tau = ca.SX.sym("tau")
+        t_a, h = ca.SX.sym("t_a"), ca.SX.sym("h")
+        q = ca.vertcat(dae["p"], t_a, h)
+        t_of_tau = t_a + h * tau
+        ode = h * ca.substitute(dae["ode"], dae["t"], t_of_tau)
+        ndae = {"x": dae["x"], "p": q, "t": tau, "ode": ode}
+        if self.has_z:
+            ndae.update(z=dae["z"], alg=ca.substitute(dae["alg"], dae["t"], t_of_tau))
+        solver = "idas" if self.has_z else "cvodes"
         opts: dict = {
             "abstol": options.atol,
             "reltol": options.rtol,
             "max_num_steps": options.max_num_steps,
         }
-        if options.max_step is not None:
-            opts["max_step_size"] = options.max_step
         if solver == "cvodes":
             opts["linear_multistep_method"] = "bdf"
-        for i, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
-            tout = self.time[(self.time > a) & (self.time <= b)]
-            integ = ca.integrator(f"segment{i}", solver, dae, float(a), list(tout), opts)
-            outs = compiled.outputs.map(len(tout))
-            self.segments.append((a, b, tout, integ, outs))
-        self.output_at_start = compiled.outputs
+        else:
+            opts["suppress_algebraic"] = True
+        m = max(1, int(options.macro_points))
+        self.macro = m
+        taus = [(j + 1) / m for j in range(m)]
+        self.step_m = ca.integrator("macro", solver, ndae, 0.0, taus, opts)
+        self.step_1 = ca.integrator("single", solver, ndae, 0.0, [1.0], opts)
+        self.outputs_m = compiled.outputs.map(m)
+        self.switching_m = compiled.switching.map(m)
         self._aliases = info.get("aliases", ())
 
     # ---------------------------------------------------------------------------------
@@ -110,78 +130,41 @@ class Simulator:
                     f"start: {name!r} is not a state; the states are {', '.join(c.state_names)}"
                 )
             x_start[c.state_names.index(name)] = float(value)
-        t0 = self.options.t_start
-        xs0 = self._signal_states(t0)
-        first_mid = 0.5 * (self.segments[0][0] + self.segments[0][1])
-        w = initial_point(c, p, t0, xs0, x_start, c.init_guess, first_mid)
-        x0 = np.concatenate([w[list(c.init_state_pos)], xs0])
-        if x0.size == 0:
-            x0 = np.zeros(1)
-        x0 = x0 / c.x_scale
-        z0 = w[list(c.init_tear_pos)] / c.z_scale if c.z_scale.size else np.zeros(0)
+        run = _Run(self, p)
+        try:
+            run.initialize(x_start)
+            run.integrate()
+        except SimulationError as err:
+            err.partial = self._result(run, tic, complete=False, message=str(err))
+            raise
+        return self._result(run, tic, complete=True, message="")
 
-        columns = [np.asarray(
-            self.output_at_start(t0, x0 * c.x_scale, z0 * c.z_scale, np.append(p, first_mid))
-        ).ravel()[:, None]]
-        times = [np.array([t0])]
-        message, complete = "", True
-        for a, b, tout, integ, outs in self.segments:
-            mid = 0.5 * (a + b)
-            pp = np.append(p, mid)
-            try:
-                sol = integ(x0=x0, z0=z0, p=pp)
-            except RuntimeError as err:
-                message = (
-                    f"the integrator failed in the segment [{a:g}, {b:g}] s: "
-                    f"{_first_line(err)}"
-                )
-                complete = False
-                break
-            xf = np.asarray(sol["xf"])
-            zf = np.asarray(sol["zf"]) if c.z_scale.size else np.zeros((0, len(tout)))
-            vals = np.asarray(outs(tout, xf * c.x_scale[:, None], zf * c.z_scale[:, None],
-                                   np.repeat(pp[:, None], len(tout), axis=1)))
-            bad = ~np.all(np.isfinite(vals), axis=0)
-            if np.any(bad):
-                k = int(np.argmax(bad))
-                columns.append(vals[:, :k])
-                times.append(tout[:k])
-                names = [n for n, ok in zip(c.output_names, np.isfinite(vals[:, k])) if not ok]
-                message = (
-                    f"non-finite values at t = {tout[k]:g} s in {', '.join(names[:5])}"
-                )
-                complete = False
-                break
-            columns.append(vals)
-            times.append(tout)
-            x0 = xf[:, -1]
-            z0 = zf[:, -1] if zf.size else z0
-        data = np.concatenate(columns, axis=1)
-        tvec = np.concatenate(times)
+    # ---------------------------------------------------------------------------------
+    def _result(self, run: _Run, tic: float, complete: bool, message: str) -> Result:
+        c = self.compiled
+        if run.columns:
+            data = np.concatenate(run.columns, axis=1)
+            tvec = np.concatenate(run.times)
+        else:
+            data = np.zeros((len(c.output_names), 0))
+            tvec = np.zeros(0)
         values = {name: data[i] for i, name in enumerate(c.output_names)}
         for name, target, sign in self._aliases:
             if target in values:
                 values.setdefault(name, sign * values[target])
-        result = Result(
+        return Result(
             time=tvec,
             values=values,
             units=self.info.get("units", {}),
             states=c.state_names,
             prescribed=tuple(self.info.get("prescribed", ())),
-            parameters=dict(zip(c.parameter_names, p.tolist())),
+            parameters=dict(zip(c.parameter_names, run.p.tolist())),
             complete=complete,
             message=message,
             simulate_s=_time.perf_counter() - tic,
+            events=tuple(run.events),
         )
-        if not complete:
-            raise SimulationError(
-                message + " (results up to the failure are in error.partial)",
-                time=float(tvec[-1]),
-                partial=result,
-            )
-        return result
 
-    # ---------------------------------------------------------------------------------
     def _parameter_vector(self, overrides: Mapping[str, float]) -> np.ndarray:
         c = self.compiled
         p = c.parameter_values.copy()
@@ -201,16 +184,219 @@ class Simulator:
                 raise ValueError(f"parameter {name!r}: {value!r} is not a number") from None
         return p
 
-    def _signal_states(self, t0: float) -> np.ndarray:
-        flat = self.compiled.sorted.model.flat
+
+class _Run:
+    """The state of one simulation run (a working object, not part of the API)."""
+
+    def __init__(self, sim: Simulator, p: np.ndarray):
+        self.sim = sim
+        self.c = sim.compiled
+        self.p = p
+        self.modes = np.zeros(len(self.c.sorted.model.flat.modes))
+        self.columns: list[np.ndarray] = []
+        self.times: list[np.ndarray] = []
+        self.events: list[tuple[float, str]] = []
+
+    # parameters of the normalized-time integrator ---------------------------------
+    def t_seg(self, t: float) -> float:
+        edges = self.sim.edges
+        k = int(np.searchsorted(edges, t, side="right")) - 1
+        k = min(max(k, 0), len(edges) - 2)
+        return 0.5 * (edges[k] + edges[k + 1])
+
+    def p_all(self, t_seg: float) -> np.ndarray:
+        return np.concatenate([self.p, [t_seg], self.modes])
+
+    # initialization ------------------------------------------------------------------
+    def initialize(self, x_start: np.ndarray) -> None:
+        c, sim = self.c, self.sim
+        t0 = sim.options.t_start
+        flat = c.sorted.model.flat
         parts = [np.asarray(k.signal.initial_state(t0), dtype=float) for k in flat.known]
-        return np.concatenate(parts) if parts else np.zeros(0)
+        self.xs0 = np.concatenate(parts) if parts else np.zeros(0)
+        ts = self.t_seg(t0)
+        w = c.init_guess.copy()
+        for _ in range(20):  # event iteration: modes consistent with the initial point
+            g = np.asarray(c.init_switching(w, self.p_all(ts), t0, self.xs0)).ravel()
+            new = (g >= 0).astype(float)
+            if self.columns or not np.array_equal(new, self.modes) or _ == 0:
+                self.modes = new
+            w = initial_point(c, self.p_all(ts), t0, self.xs0, x_start, w, ts)
+            g = np.asarray(c.init_switching(w, self.p_all(ts), t0, self.xs0)).ravel()
+            if np.array_equal((g >= 0).astype(float), self.modes):
+                break
+        else:
+            raise SimulationError("initialization: the modes of the switches do not settle")
+        x = np.concatenate([w[list(c.init_state_pos)], self.xs0])
+        if x.size == 0:
+            x = np.zeros(1)
+        self.x = x / c.x_scale
+        self.z = w[list(c.init_tear_pos)] / c.z_scale if c.z_scale.size else np.zeros(0)
+        self.t = t0
+        self._record(np.array([t0]), self.x[:, None], self.z[:, None])
+
+    # integration ---------------------------------------------------------------------
+    def integrate(self) -> None:
+        sim = self.sim
+        grid, m = sim.time, sim.macro
+        t_end = sim.options.t_end
+        while self.t < t_end - 1e-14 * max(1.0, abs(t_end)):
+            seg_end = sim.edges[np.searchsorted(sim.edges, self.t, side="right")]
+            ahead = grid[(grid > self.t + 1e-13) & (grid <= seg_end + 1e-13)]
+            targets = ahead[:m]
+            uniform = (
+                len(targets) == m
+                and abs(targets[0] - self.t - (targets[-1] - self.t) / m) < 1e-12
+                and np.allclose(
+                    np.diff(np.concatenate([[self.t], targets])),
+                    (targets[-1] - self.t) / m,
+                    rtol=1e-9,
+                    atol=1e-13,
+                )
+            )
+            if uniform:
+                ok = self._advance(targets, macro=True)
+                if ok:
+                    continue
+            self._advance(targets[:1], macro=False)
+
+    def _call(self, integ, t_a: float, h: float, x: np.ndarray, z: np.ndarray, ts: float):  # type: ignore[no-untyped-def]
+        q = np.concatenate([self.p_all(ts), [t_a, h]])
+        args = {"x0": x, "p": q}
+        if self.sim.has_z:
+            args["z0"] = z
+        sol = integ(**args)
+        xf = np.asarray(sol["xf"])
+        zf = np.asarray(sol["zf"]) if self.sim.has_z else np.zeros((0, xf.shape[1]))
+        return xf, zf
+
+    def _inconsistent(self, t: np.ndarray, xf: np.ndarray, zf: np.ndarray, ts: float) -> np.ndarray:
+        """Boolean per output column: some switching function left its mode."""
+        if self.modes.size == 0:
+            return np.zeros(len(t), dtype=bool)
+        c = self.c
+        out = np.zeros(len(t), dtype=bool)
+        pa = self.p_all(ts)
+        for j in range(len(t)):
+            g = np.asarray(
+                c.switching(t[j], xf[:, j] * c.x_scale, zf[:, j] * c.z_scale, pa)
+            ).ravel()
+            out[j] = not np.array_equal((g >= 0).astype(float), self.modes)
+        return out
+
+    def _advance(self, targets: np.ndarray, macro: bool) -> bool:
+        """Integrate to ``targets``; handle an event inside. False: retry with single steps."""
+        ts = self.t_seg(self.t + 0.5 * (targets[-1] - self.t))
+        h = targets[-1] - self.t
+        integ = self.sim.step_m if macro else self.sim.step_1
+        try:
+            xf, zf = self._call(integ, self.t, h, self.x, self.z, ts)
+        except RuntimeError as err:
+            if macro:
+                return False
+            self._fail(targets[-1], err)
+        if not (np.all(np.isfinite(xf)) and np.all(np.isfinite(zf))):
+            if macro:
+                return False
+            self._fail(targets[-1], None)
+        bad = self._inconsistent(targets, xf, zf, ts)
+        if not np.any(bad):
+            self._record(targets, xf, zf)
+            self.t, self.x, self.z = float(targets[-1]), xf[:, -1], zf[:, -1] if zf.size else self.z
+            return True
+        j = int(np.argmax(bad))
+        if j > 0:
+            self._record(targets[:j], xf[:, :j], zf[:, :j])
+            self.t, self.x = float(targets[j - 1]), xf[:, j - 1]
+            self.z = zf[:, j - 1] if zf.size else self.z
+        self._locate_event(float(targets[j]), ts)
+        return True
+
+    def _locate_event(self, t_right: float, ts: float) -> None:
+        """Bisect for the first mode change in (self.t, t_right]; flip the modes there."""
+        opts = self.sim.options
+        lo, hi = 0.0, t_right - self.t
+        x_lo, z_lo = self.x, self.z
+        t0 = self.t
+        while hi - lo > opts.event_tol:
+            mid = 0.5 * (lo + hi)
+            xf, zf = self._call(self.sim.step_1, t0, mid, self.x, self.z, ts)
+            if self._inconsistent(np.array([t0 + mid]), xf, zf, ts)[0]:
+                hi = mid
+            else:
+                lo, x_lo, z_lo = mid, xf[:, -1], zf[:, -1] if zf.size else self.z
+        if lo > 0:
+            self._record(
+                np.array([t0 + lo]), x_lo[:, None], z_lo[:, None] if z_lo.size else np.zeros((0, 1))
+            )
+        # Flip the modes whose switching functions changed sign just after t0 + lo.
+        xf, zf = self._call(self.sim.step_1, t0, hi, self.x, self.z, ts)
+        c = self.c
+        g = np.asarray(
+            c.switching(
+                t0 + hi,
+                xf[:, -1] * c.x_scale,
+                (zf[:, -1] if zf.size else zf.ravel()) * c.z_scale,
+                self.p_all(ts),
+            )
+        ).ravel()
+        new = (g >= 0).astype(float)
+        flat = c.sorted.model.flat
+        for k in np.flatnonzero(new != self.modes):
+            self.events.append((t0 + lo, flat.modes[k].text))
+        if len(self.events) > opts.max_events:
+            raise SimulationError(
+                f"more than {opts.max_events} events by t = {t0 + lo:.6g} s: the switches "
+                f"chatter ({self.events[-1][1]}); smooth the function or check the model",
+                time=t0 + lo,
+            )
+        self.modes = new
+        self.t, self.x, self.z = t0 + lo, x_lo, z_lo
+
+    def _record(self, t: np.ndarray, xf: np.ndarray, zf: np.ndarray) -> None:
+        c = self.c
+        n = len(t)
+        pa = np.concatenate([self.p_all(self.t_seg(float(t[0]) if n == 1 else float(t[n // 2])))])
+        outs = self.sim.outputs_m if n == self.sim.macro else c.outputs.map(n)
+        zz = zf * c.z_scale[:, None] if zf.size else np.zeros((0, n))
+        vals = np.asarray(outs(t, xf * c.x_scale[:, None], zz, np.repeat(pa[:, None], n, axis=1)))
+        bad = ~np.all(np.isfinite(vals), axis=0)
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            self.columns.append(vals[:, :k])
+            self.times.append(t[:k])
+            names = [nm for nm, ok in zip(c.output_names, np.isfinite(vals[:, k])) if not ok]
+            raise SimulationError(
+                f"non-finite values at t = {t[k]:.6g} s in {', '.join(names[:6])}: the "
+                "inverse model ceased to exist there (a division by zero or a singular "
+                "solve); see which of these variables a component computes",
+                time=float(t[k]),
+            )
+        self.columns.append(vals)
+        self.times.append(t)
+
+    def _fail(self, t_target: float, err: Exception | None) -> None:
+        reason = _first_line(err) if err is not None else "non-finite states"
+        raise SimulationError(
+            f"the integrator failed between t = {self.t:.6g} s and {t_target:.6g} s: {reason}",
+            time=self.t,
+        )
+
+
+def _merge_close(times: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """Sorted unique times, dropping grid points within 1e-9 s of a segment edge."""
+    times = np.unique(times)
+    out = []
+    for t in times:
+        near_edge = np.min(np.abs(keep - t)) < 1e-9
+        if near_edge and not np.any(np.abs(keep - t) == 0):
+            continue
+        if out and abs(t - out[-1]) < 1e-12:
+            continue
+        out.append(t)
+    return np.array(out)
 
 
 def _first_line(err: Exception) -> str:
-    text = str(err).strip().splitlines()
+    text = [line for line in str(err).strip().splitlines() if line.strip()]
     return text[-1] if text else type(err).__name__
-
-
-def _unused(x: Sequence) -> None:  # pragma: no cover
-    return None

@@ -45,6 +45,15 @@ def flatten(model: Model) -> FlatModel:
     got = _Collected([], [], [], [], [])
     _collect(system, "", got)
 
+    par_names = {id(par): full for full, par, _ in got.parameters}
+
+    def limit(value: object, full: str) -> float | str | None:
+        if isinstance(value, Parameter):
+            if id(value) not in par_names:
+                raise ModelError(f"{full}: its limit is a parameter of another model")
+            return par_names[id(value)]
+        return value  # type: ignore[return-value]
+
     var_index: dict[int, int] = {}
     infos: list[VariableInfo] = []
     symbols: list[tuple[ca.SX, ...]] = []
@@ -58,8 +67,8 @@ def flatten(model: Model) -> FlatModel:
                 unit=var.unit,
                 start=var.start,
                 nominal=var.nominal,
-                min=var.min,
-                max=var.max,
+                min=limit(var.min, full),
+                max=limit(var.max, full),
                 fixed=var.fixed,
                 state_select=var.state_select,
                 causality=var.causality,

@@ -58,8 +58,9 @@ class VariableInfo:
     unit: str = ""
     start: float = 0.0
     nominal: float = 1.0
-    min: float | None = None
-    max: float | None = None
+    #: Limits: a number, or the hierarchical name of the parameter that gives it.
+    min: float | str | None = None
+    max: float | str | None = None
     fixed: bool = False
     state_select: str = "default"
     causality: str = "internal"

@@ -99,14 +99,10 @@ class FlatServoDrive(Component):
         v = self.variable
         self.u = self.input("u", unit="1", description="valve command")
         self.F_ext = self.input("F_ext", unit="N", nominal=1e4, description="external load")
-        self.x_p = v("x_p", unit="m", nominal=0.1, fixed=True, min=0.0, max=values["s"])
+        self.x_p = v("x_p", unit="m", nominal=0.1, fixed=True, min=0.0, max=P["s"])
         self.v_p = v("v_p", unit="m/s", nominal=0.1)
-        self.p_A = v(
-            "p_A", unit="Pa", start=p_mid, nominal=1e7, min=values["p_T"], max=values["p_S"]
-        )
-        self.p_B = v(
-            "p_B", unit="Pa", start=p_mid, nominal=1e7, min=values["p_T"], max=values["p_S"]
-        )
+        self.p_A = v("p_A", unit="Pa", start=p_mid, nominal=1e7, min=p_T, max=p_S)
+        self.p_B = v("p_B", unit="Pa", start=p_mid, nominal=1e7, min=p_T, max=p_S)
         self.x_V = v("x_V", unit="1", nominal=0.1, min=-1.0, max=1.0, description="valve opening")
         self.w_V = v("w_V", unit="1/s", nominal=10.0)
         self.Q_A = v("Q_A", unit="m3/s", nominal=1e-4)

@@ -37,7 +37,8 @@ class Variable(Expr):
     nominal:
         Typical magnitude, used to scale Newton steps and the state selection.
     min, max:
-        Physical limits. They are not enforced; every violation is reported.
+        Physical limits, a number or a :class:`Parameter` (the limit then follows the
+        parameter's run-time value). They are not enforced; every violation is reported.
     fixed:
         Whether ``start`` is an initial condition (else steady state or solved).
     state_select:
@@ -71,8 +72,8 @@ class Variable(Expr):
         start: float = 0.0,
         unit: str = "",
         nominal: float | None = None,
-        min: float | None = None,
-        max: float | None = None,
+        min: float | Parameter | None = None,
+        max: float | Parameter | None = None,
         fixed: bool = False,
         state_select: StateSelect = "default",
         causality: Causality = "internal",
@@ -85,10 +86,14 @@ class Variable(Expr):
         if state_select not in ("default", "prefer", "avoid"):
             raise ValueError(f"variable {name!r}: state_select must be default/prefer/avoid")
         for label, value in (("start", start), ("nominal", nominal), ("min", min), ("max", max)):
+            if isinstance(value, Parameter):
+                continue
             if value is not None and not math.isfinite(float(value)):
                 raise ValueError(f"variable {name!r}: {label} must be a finite number")
-        if min is not None and max is not None and min > max:
-            raise ValueError(f"variable {name!r}: min {min} is above max {max}")
+        lo = min.value if isinstance(min, Parameter) else min
+        hi = max.value if isinstance(max, Parameter) else max
+        if lo is not None and hi is not None and lo > hi:
+            raise ValueError(f"variable {name!r}: min {lo} is above max {hi}")
         if nominal is not None and nominal <= 0:
             raise ValueError(f"variable {name!r}: nominal must be positive")
         super().__init__(ca.SX.sym(name), None)
@@ -97,8 +102,8 @@ class Variable(Expr):
         self.start = float(start)
         self.unit = unit
         self.nominal = float(nominal) if nominal is not None else _default_nominal(start)
-        self.min = None if min is None else float(min)
-        self.max = None if max is None else float(max)
+        self.min = min if min is None or isinstance(min, Parameter) else float(min)
+        self.max = max if max is None or isinstance(max, Parameter) else float(max)
         self.fixed = bool(fixed)
         self.state_select = state_select
         self.causality = causality

@@ -46,11 +46,11 @@ COMMON = {
 }
 
 _UNITS = {
-    "A_p": "m2",
+    "A_p": "m^2",
     "alpha": "1",
-    "c_V": "m3/(s*Pa^0.5)",
+    "c_V": "m^3/(s*Pa^0.5)",
     "omega_V": "rad/s",
-    "C_Li": "m3/(s*Pa)",
+    "C_Li": "m^3/(s*Pa)",
     "c_s": "m/s",
     "D_V": "1",
     "E_max": "Pa",
@@ -63,8 +63,8 @@ _UNITS = {
     "x_o": "1",
     "gamma": "s/m",
     "sigma": "N*s/m",
-    "V_0A": "m3",
-    "V_0B": "m3",
+    "V_0A": "m^3",
+    "V_0B": "m^3",
     "dp_small": "Pa",
 }
 
@@ -105,14 +105,14 @@ class FlatServoDrive(Component):
         self.p_B = v("p_B", unit="Pa", start=p_mid, nominal=1e7, min=p_T, max=p_S)
         self.x_V = v("x_V", unit="1", nominal=0.1, min=-1.0, max=1.0, description="valve opening")
         self.w_V = v("w_V", unit="1/s", nominal=10.0)
-        self.Q_A = v("Q_A", unit="m3/s", nominal=1e-4)
-        self.Q_B = v("Q_B", unit="m3/s", nominal=1e-4)
-        self.Q_S = v("Q_S", unit="m3/s", nominal=1e-4, description="flow from the supply")
-        self.Q_T = v("Q_T", unit="m3/s", nominal=1e-4, description="flow to the tank")
-        self.Q_Li = v("Q_Li", unit="m3/s", nominal=1e-6)
+        self.Q_A = v("Q_A", unit="m^3/s", nominal=1e-4)
+        self.Q_B = v("Q_B", unit="m^3/s", nominal=1e-4)
+        self.Q_S = v("Q_S", unit="m^3/s", nominal=1e-4, description="flow from the supply")
+        self.Q_T = v("Q_T", unit="m^3/s", nominal=1e-4, description="flow to the tank")
+        self.Q_Li = v("Q_Li", unit="m^3/s", nominal=1e-6)
         self.F_f = v("F_f", unit="N", nominal=100.0)
-        self.C_hA = v("C_hA", unit="m3/Pa", start=1e-13, nominal=1e-13)
-        self.C_hB = v("C_hB", unit="m3/Pa", start=1e-13, nominal=1e-13)
+        self.C_hA = v("C_hA", unit="m^3/Pa", start=1e-13, nominal=1e-13)
+        self.C_hB = v("C_hB", unit="m^3/Pa", start=1e-13, nominal=1e-13)
         self.P_throttle = v("P_throttle", unit="W", nominal=1e3)
 
         sg = lambda z: max(z, 0.0)  # noqa: E731 - paper eq. 18

@@ -120,11 +120,14 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
     out_syms = [table.symbol(n) for n in out_nodes]
     ode_syms = [table.symbol((v, k + 1)) for v, k in states]
 
-    v_syms = known_syms + [s for s, _ in solved]
-    v_defs = known_defs + [e for _, e in solved]
     switching = [m.switching for m in flat.modes]
     ex = ode_syms + residuals + out_syms + switching
-    _, ex = ca.substitute_inplace(v_syms, v_defs, ex, False)
+    # Solved unknowns first (sequentially), then the sources' expressions: those may
+    # contain interpolant calls, which substitute_inplace cannot handle.
+    if solved:
+        _, ex = ca.substitute_inplace([s for s, _ in solved], [e for _, e in solved], ex, False)
+    if known_syms:
+        ex = ca.substitute(ex, known_syms, known_defs)
     ode = ex[: len(states)]
     alg = ex[len(states) : len(states) + len(residuals)]
     outs = ex[len(states) + len(residuals) : len(states) + len(residuals) + len(out_syms)]

@@ -240,7 +240,10 @@ class _Run:
         sim = self.sim
         grid, m = sim.time, sim.macro
         t_end = sim.options.t_end
+        inner_edges = set(sim.edges[1:-1].tolist())
         while self.t < t_end - 1e-14 * max(1.0, abs(t_end)):
+            if self.t in inner_edges:
+                self._record_right_limit()
             seg_end = sim.edges[np.searchsorted(sim.edges, self.t, side="right")]
             ahead = grid[(grid > self.t + 1e-13) & (grid <= seg_end + 1e-13)]
             targets = ahead[:m]
@@ -353,10 +356,25 @@ class _Run:
         self.modes = new
         self.t, self.x, self.z = t0 + lo, x_lo, z_lo
 
-    def _record(self, t: np.ndarray, xf: np.ndarray, zf: np.ndarray) -> None:
+    def _record_right_limit(self) -> None:
+        """At a source discontinuity, also record the values just after it (same time)."""
+        ts = self.t_seg(self.t + 1e-12)
+        if self.sim.has_z:
+            try:
+                _, zf = self._call(self.sim.step_1, self.t, 1e-13, self.x, self.z, ts)
+            except RuntimeError:
+                return
+            self.z = zf[:, -1]
+        self._record(np.array([self.t]), self.x[:, None], self.z[:, None], ts)
+
+    def _record(
+        self, t: np.ndarray, xf: np.ndarray, zf: np.ndarray, ts: float | None = None
+    ) -> None:
         c = self.c
         n = len(t)
-        pa = np.concatenate([self.p_all(self.t_seg(float(t[0]) if n == 1 else float(t[n // 2])))])
+        if ts is None:  # the segment of the recorded interval (left limit at its end)
+            ts = self.t_seg(float(t[0]) - 1e-12 if n == 1 else float(t[n // 2]))
+        pa = self.p_all(ts)
         outs = self.sim.outputs_m if n == self.sim.macro else c.outputs.map(n)
         zz = zf * c.z_scale[:, None] if zf.size else np.zeros((0, n))
         vals = np.asarray(outs(t, xf * c.x_scale[:, None], zz, np.repeat(pa[:, None], n, axis=1)))

@@ -103,6 +103,28 @@ class Simulator:
         self.outputs_m = compiled.outputs.map(m)
         self.switching_m = compiled.switching.map(m)
         self._aliases = info.get("aliases", ())
+        # Sources do not depend on parameters: their initial states are computed once.
+        flat = compiled.sorted.model.flat
+        parts = [np.asarray(k.signal.initial_state(t0), dtype=float) for k in flat.known]
+        self.signal_x0 = np.concatenate(parts) if parts else np.zeros(0)
+
+    def _evaluate_outputs(
+        self, t: np.ndarray, x: np.ndarray, z: np.ndarray, p_all: np.ndarray
+    ) -> np.ndarray:
+        """All outputs at the columns of x and z (prebuilt mapped functions only)."""
+        n, m = len(t), self.macro
+        if n == 1:
+            return np.asarray(self.compiled.outputs(t[0], x[:, 0], z[:, 0], p_all))
+        chunks = []
+        for a in range(0, n, m):
+            b = min(a + m, n)
+            pad = m - (b - a)
+            idx = list(range(a, b)) + [b - 1] * pad
+            vals = np.asarray(
+                self.outputs_m(t[idx], x[:, idx], z[:, idx], np.repeat(p_all[:, None], m, axis=1))
+            )
+            chunks.append(vals[:, : b - a])
+        return np.concatenate(chunks, axis=1)
 
     # ---------------------------------------------------------------------------------
     def parameters(self) -> dict[str, float]:
@@ -211,9 +233,7 @@ class _Run:
     def initialize(self, x_start: np.ndarray) -> None:
         c, sim = self.c, self.sim
         t0 = sim.options.t_start
-        flat = c.sorted.model.flat
-        parts = [np.asarray(k.signal.initial_state(t0), dtype=float) for k in flat.known]
-        self.xs0 = np.concatenate(parts) if parts else np.zeros(0)
+        self.xs0 = sim.signal_x0
         ts = self.t_seg(t0)
         w = c.init_guess.copy()
         for _ in range(20):  # event iteration: modes consistent with the initial point
@@ -375,9 +395,8 @@ class _Run:
         if ts is None:  # the segment of the recorded interval (left limit at its end)
             ts = self.t_seg(float(t[0]) - 1e-12 if n == 1 else float(t[n // 2]))
         pa = self.p_all(ts)
-        outs = self.sim.outputs_m if n == self.sim.macro else c.outputs.map(n)
         zz = zf * c.z_scale[:, None] if zf.size else np.zeros((0, n))
-        vals = np.asarray(outs(t, xf * c.x_scale[:, None], zz, np.repeat(pa[:, None], n, axis=1)))
+        vals = self.sim._evaluate_outputs(t, xf * c.x_scale[:, None], zz, pa)
         bad = ~np.all(np.isfinite(vals), axis=0)
         if np.any(bad):
             k = int(np.argmax(bad))

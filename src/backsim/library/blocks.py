@@ -11,8 +11,9 @@ from __future__ import annotations
 
 from backsim.model.component import Component
 from backsim.model.signal import Signal
+from backsim.model.variables import der
 
-__all__ = ["Source", "InverseBlockConstraints", "Gain", "Add"]
+__all__ = ["Source", "InverseBlockConstraints", "Gain", "Add", "TransferFunction"]
 
 
 class Source(Component):
@@ -69,3 +70,38 @@ class Add(Component):
         self.u2 = self.input("u2")
         self.y = self.output("y")
         self.equations(self.y == self.k1 * self.u1 + self.k2 * self.u2)
+
+
+class TransferFunction(Component):
+    """A linear SISO block ``y = N(s)/D(s) u`` (Modelica ``Blocks.Continuous.TransferFunction``).
+
+    ``b`` and ``a`` are the numerator and denominator coefficients, highest power first
+    (``a = [1, 2, 1]`` is s^2 + 2s + 1); the block must be proper (len(b) <= len(a)).
+    Realized in controllable canonical form: with D(s) z = u, the states are
+    x_k = z^(k-1), k = 1..n, and y = N(s) z.
+    """
+
+    def __init__(self, name: str, b: list[float], a: list[float], *, nominal: float = 1.0):
+        super().__init__(name, "transfer function")
+        b = [float(v) for v in b]
+        a = [float(v) for v in a]
+        if not a or a[0] == 0:
+            raise ValueError(f"TransferFunction {name!r}: a[0] (highest power) must not be 0")
+        if len(b) > len(a):
+            raise ValueError(f"TransferFunction {name!r}: improper (len(b) > len(a))")
+        n = len(a) - 1
+        self.u = self.input("u", nominal=nominal)
+        self.y = self.output("y", nominal=nominal)
+        if n == 0:
+            self.equations(a[0] * self.y == b[-1] * self.u)
+            return
+        x = [self.variable(f"x{k + 1}", nominal=nominal) for k in range(n)]
+        self.x = x
+        low = list(reversed(a))  # a_0, a_1, ..., a_n
+        num = list(reversed(b)) + [0.0] * (n + 1 - len(b))  # b_0 ... b_n
+        top = der(x[-1])
+        eqs = [der(x[k]) == x[k + 1] for k in range(n - 1)]
+        eqs.append(low[n] * top + sum(low[k] * x[k] for k in range(n)) == self.u)
+        y = sum(num[k] * x[k] for k in range(n)) + num[n] * top
+        eqs.append(self.y == y)
+        self.equations(*eqs)

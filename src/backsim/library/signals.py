@@ -19,6 +19,7 @@ Expression          inf                         none
 Sine                inf (0 or 1 with a start)   value / slope at ``start_time``
 Step                0                           the value
 Ramp, PWL, Table    1                           the slope
+Spline              2                           the third derivative (at knots)
 Gain(s)             s.supplies
 Sum(s1, s2, ...)    min(s_i.supplies)
 Filter(s, order)    order + s.supplies          ``y^(order + s.supplies)``
@@ -29,6 +30,7 @@ from __future__ import annotations
 
 import csv
 import functools
+import itertools
 import math
 import operator
 import re
@@ -51,6 +53,7 @@ __all__ = [
     "PiecewiseLinear",
     "Ramp",
     "Sine",
+    "Spline",
     "Step",
     "Sum",
     "Table",
@@ -980,3 +983,64 @@ class Filter(Signal):
             f"use a filter of order >= {int(needed - self.signal.supplies)} "
             f"(this one has order {self.order})"
         )
+
+
+class Spline(Signal):
+    """A smooth interpolation of samples: cubic B-splines between jumps.
+
+    ``times`` increase; a time given twice marks a jump (left then right limit), as
+    results record at source discontinuities, and splits the samples into pieces, each a
+    C2 cubic B-spline (linear if it has fewer than 4 samples), constant outside. Use it to
+    feed a backward result into a forward simulation: ``Spline.from_result(res, "u")``.
+    Supplies 2 derivatives, exact for the spline.
+    """
+
+    supplies = 2
+
+    def __init__(self, times: Sequence[float], values: Sequence[float], name: str = "samples"):
+        t = np.asarray(times, dtype=float).ravel()
+        v = np.asarray(values, dtype=float).ravel()
+        if t.shape != v.shape or t.size < 2:
+            raise ValueError("Spline: times and values must be arrays of the same length >= 2")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+            raise ValueError("Spline: times and values must be finite")
+        dt = np.diff(t)
+        if np.any(dt < 0) or np.any((dt[1:] == 0) & (dt[:-1] == 0)):
+            raise ValueError("Spline: times must increase (a time may repeat once, at a jump)")
+        cuts = [0, *(int(i) + 1 for i in np.flatnonzero(dt == 0)), t.size]
+        self.name = name
+        self.pieces: list[tuple[float, float, ca.Function]] = []
+        for k, (a, b) in enumerate(itertools.pairwise(cuts)):
+            tk, vk = t[a:b], v[a:b]
+            method = "bspline" if tk.size >= 4 else "linear"
+            if tk.size == 1:
+                tk, vk = np.array([tk[0], tk[0] + 1e-12]), np.array([vk[0], vk[0]])
+            fn = ca.interpolant(f"{_safe(name)}_piece{k}", method, [tk], vk)
+            self.pieces.append((float(tk[0]), float(tk[-1]), fn))
+
+    @classmethod
+    def from_result(cls, result: Any, name: str) -> Spline:
+        """The spline of variable ``name`` of a simulation result."""
+        return cls(result.time, result[name], name=name)
+
+    def derivative(self, k: int, t: ca.SX, t_seg: ca.SX, x: ca.SX) -> ca.SX:
+        k = _order_k(k)
+        out = ca.SX(0)
+        for i, (a, b, fn) in reversed(list(enumerate(self.pieces))):
+            arg = ca.fmin(ca.fmax(t, a), b)
+            e = fn(arg)
+            for _ in range(k):
+                e = ca.jacobian(e, t)
+            out = e if i == len(self.pieces) - 1 else ca.if_else(t_seg < self.pieces[i][1], e, out)
+        return out
+
+    def breakpoints(self) -> tuple[float, ...]:
+        return tuple(b for _, b, _ in self.pieces[:-1])
+
+    def describe(self) -> str:
+        return f"a spline of the samples of {self.name}"
+
+
+def _safe(name: str) -> str:
+    cleaned = re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_")
+    return cleaned if cleaned and cleaned[0].isalpha() else f"s_{cleaned}"

@@ -21,6 +21,7 @@ from backsim.compiler.errors import BuildError, DerivativeError, StructuralError
 from backsim.compiler.flatten import flatten
 from backsim.compiler.ir import derivative_name
 from backsim.compiler.pantelides import check_derivative_counts, reduce_index
+from backsim.compiler.smoothness import Finding, check_smoothness
 from backsim.compiler.structure import check_structure
 from backsim.model.model import Model
 
@@ -48,6 +49,7 @@ class Compilation:
 
     compiled: CompiledModel
     timings: dict[str, float] = field(default_factory=dict)
+    findings: tuple[Finding, ...] = ()
 
     @property
     def build_s(self) -> float:
@@ -64,7 +66,31 @@ class Compilation:
         units = {v.name: v.unit for v in flat.variables}
         units.update({al.name: al.info.unit for al in flat.aliases})
         prescribed = [flat.variables[k.variable].name for k in flat.known]
-        return {"aliases": aliases, "units": units, "prescribed": prescribed}
+        known = flat.known_index
+        outputs = [
+            flat.variables[k.variable].name
+            for k in flat.known
+            if flat.variables[k.variable].causality != "input"
+            and not any(
+                a.variable == k.variable and a.info.causality == "input" for a in flat.aliases
+            )
+        ]
+        freed = [
+            v.name
+            for i, v in enumerate(flat.variables)
+            if v.causality == "input" and i not in known
+        ]
+        freed += [
+            a.name for a in flat.aliases if a.info.causality == "input" and a.variable not in known
+        ]
+        return {
+            "aliases": aliases,
+            "units": units,
+            "prescribed": prescribed,
+            "prescribed_outputs": outputs,
+            "freed_inputs": freed,
+            "backward": bool(outputs),
+        }
 
     def report(self) -> dict:
         """Structure of the compiled model: states, derivative counts, loops."""
@@ -94,6 +120,7 @@ class Compilation:
                 for b in c.sorted.blocks
                 if b.tears
             ],
+            "warnings": [f.message for f in self.findings],
             "timings_s": dict(self.timings),
         }
 
@@ -114,7 +141,8 @@ def compile_model(model: Model, *, init: str = "steady", t0: float = 0.0) -> Com
     flat = timed("structure", check_structure, flat)
     reduced = timed("pantelides", reduce_index, flat)
     check_derivative_counts(reduced)
+    findings = check_smoothness(reduced)
     index1 = timed("dummy_derivatives", select_states, reduced, t0)
     sorted_model = timed("blt", sort_blocks, index1)
     compiled = timed("codegen", generate, sorted_model, init)
-    return Compilation(compiled, timings)
+    return Compilation(compiled, timings, findings)

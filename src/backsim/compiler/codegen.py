@@ -66,6 +66,8 @@ class CompiledModel:
     n_model_states: int
     signal_states: tuple[tuple[int, int], ...]  # (offset, n) per known signal
     init_blocks: tuple[InitBlock, ...]
+    reinit_blocks: tuple[InitBlock, ...]  # all states held: consistent restart after a jump
+    init_from_outputs: np.ndarray  # positions in the outputs of each init node
     init_nodes: tuple[str, ...]
     init_state_pos: tuple[int, ...]  # positions in w of the model states
     init_tear_pos: tuple[int, ...]  # positions in w of the DAE tears
@@ -76,6 +78,10 @@ class CompiledModel:
     switching: ca.Function  # (t, x, z, p) -> switching functions of the modes
     init_switching: ca.Function  # (w, p, t, xs) -> switching functions at the start
     n_parameters: int
+    health: ca.Function  # (t, x, z, p) -> coefficients of explicit solves that may vanish
+    health_labels: tuple[str, ...]
+    torn_blocks: tuple[tuple[str, tuple[int, ...], tuple[int, ...]], ...]  # alg rows, z cols
+    linearization: ca.Function  # (t, x_scaled, z_scaled, p) -> f_x, f_z, g_x, g_z
 
 
 def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
@@ -121,7 +127,19 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
     ode_syms = [table.symbol((v, k + 1)) for v, k in states]
 
     switching = [m.switching for m in flat.modes]
-    ex = ode_syms + residuals + out_syms + switching
+    # Coefficients of explicit solves that could vanish during a run (run-time health).
+    health_exprs, health_labels = [], []
+    safe = set(table.parameters)
+    for b in sorted_model.blocks:
+        for i, n, _ in b.solved:
+            coef = ca.jacobian(model.equations[i].residual, table.symbol(n))
+            if any(sym.name() not in safe for sym in ca.symvar(coef)):
+                health_exprs.append(coef)
+                health_labels.append(
+                    f"solving {flat.node_name(n)} from [{model.equations[i].description}] "
+                    f"(coefficient {_short(coef)})"
+                )
+    ex = ode_syms + residuals + out_syms + switching + health_exprs
     # Solved unknowns first (sequentially), then the sources' expressions: those may
     # contain interpolant calls, which substitute_inplace cannot handle.
     if solved:
@@ -131,7 +149,9 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
     ode = ex[: len(states)]
     alg = ex[len(states) : len(states) + len(residuals)]
     outs = ex[len(states) + len(residuals) : len(states) + len(residuals) + len(out_syms)]
-    g_exprs = ex[len(states) + len(residuals) + len(out_syms) :]
+    n_g = len(states) + len(residuals) + len(out_syms)
+    g_exprs = ex[n_g : n_g + len(switching)]
+    h_exprs = ex[n_g + len(switching) :]
 
     x_all = ca.vertcat(*x_model, xs)
     x_scale = np.array(
@@ -162,12 +182,45 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
     g_fun = ca.Function(
         "switching", [t, x_all, z_all, p_all], [ca.vertcat(*g_exprs) if g_exprs else ca.SX(0, 1)]
     )
+    health = ca.Function(
+        "health", [t, x_all, z_all, p_all], [ca.vertcat(*h_exprs) if h_exprs else ca.SX(0, 1)]
+    )
+    linearization = ca.Function(
+        "linearization",
+        [t, xt, zt, p_all],
+        [
+            ca.jacobian(dae["ode"], xt),
+            ca.jacobian(dae["ode"], zt),
+            ca.jacobian(dae["alg"], xt),
+            ca.jacobian(dae["alg"], zt),
+        ],
+    )
+    torn: list[tuple[str, tuple[int, ...], tuple[int, ...]]] = []
+    row = col = 0
+    for b in sorted_model.blocks:
+        if b.tears:
+            label = "; ".join(model.equations[i].description for i in b.residuals)
+            names = ", ".join(flat.node_name(n) for n in b.tears)
+            torn.append(
+                (
+                    f"the loop of [{label}] for {names}",
+                    tuple(range(row, row + len(b.residuals))),
+                    tuple(range(col, col + len(b.tears))),
+                )
+            )
+            row += len(b.residuals)
+            col += len(b.tears)
     known_names = [flat.node_name(table.node(s)) for s in known_syms]  # type: ignore[arg-type]
     output_names = tuple(flat.node_name(n) for n in out_nodes) + tuple(known_names)
 
     init_blocks, init_g, init_nodes, state_pos, tear_pos = _initialization(
         sorted_model, table, init, known_syms, known_defs, t, xs, p_all
     )
+    # Re-initialization after a discontinuity: every state keeps its value.
+    reinit_blocks = _initialization(
+        sorted_model, table, "start", known_syms, known_defs, t, xs, p_all, fixed_states=True
+    )[0]
+    out_index = {name: i for i, name in enumerate(output_names)}
     breaks = sorted({b for ks in flat.known for b in ks.signal.breakpoints()})
     return CompiledModel(
         sorted=sorted_model,
@@ -184,6 +237,8 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
         n_model_states=len(states),
         signal_states=tuple(signal_states),
         init_blocks=init_blocks,
+        reinit_blocks=reinit_blocks,
+        init_from_outputs=np.array([out_index[n] for n in init_nodes], dtype=int),
         init_nodes=init_nodes,
         init_state_pos=state_pos,
         init_tear_pos=tear_pos,
@@ -194,6 +249,10 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
         switching=g_fun,
         init_switching=init_g,
         n_parameters=len(flat.parameters),
+        health=health,
+        health_labels=tuple(health_labels),
+        torn_blocks=tuple(torn),
+        linearization=linearization,
     )
 
 
@@ -212,13 +271,15 @@ def _start(flat, node: Node) -> float:  # type: ignore[no-untyped-def]
     return flat.variables[v].start if k == 0 else 0.0
 
 
-def _initialization(sorted_model, table, mode, known_syms, known_defs, t, xs, p):  # type: ignore[no-untyped-def]
+def _initialization(
+    sorted_model, table, mode, known_syms, known_defs, t, xs, p, fixed_states=False
+):  # type: ignore[no-untyped-def]
     """Build the block-by-block initialization problem."""
     model = sorted_model.model
     flat = model.flat
     states = list(model.states)
     x_start = ca.SX.sym("x_start", len(states))
-    conditions = initial_conditions(model, table, mode, x_start)
+    conditions = initial_conditions(model, table, mode, x_start, fixed_states=fixed_states)
     equations = list(model.equations) + conditions
     nodes = sorted(set(states) | set(model.unknowns))
     try:
@@ -307,6 +368,11 @@ def _initialization(sorted_model, table, mode, known_syms, known_defs, t, xs, p)
         tuple(pos[n] for n in states),
         tuple(pos[n] for n in dae_tears),
     )
+
+
+def _short(expr: ca.SX, limit: int = 80) -> str:
+    text = str(expr)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _node_of(table: SymbolTable, name: str) -> Node:

@@ -39,6 +39,7 @@ def lock_modes(flat: FlatModel) -> FlatModel:
     memo: dict[int, ca.SX] = {}
 
     def mode_for(g: ca.SX, kind: str, text: str, where: str) -> ca.SX:
+        text = _readable(text)
         key = f"{kind}:{g}"
         if key not in by_key:
             sym = ca.SX.sym(f"mode{len(modes)}")
@@ -89,6 +90,13 @@ def lock_modes(flat: FlatModel) -> FlatModel:
     if not modes:
         return flat
     return replace(flat, equations=tuple(equations), modes=tuple(modes))
+
+
+def _readable(text: str) -> str:
+    """CasADi's printout in the user's function names (fmax -> max)."""
+    for old, new in (("fmax", "max"), ("fmin", "min"), ("fabs", "abs")):
+        text = text.replace(old, new)
+    return text
 
 
 def mode_values(modes: tuple[Mode, ...], switching_values) -> list[float]:  # type: ignore[no-untyped-def]

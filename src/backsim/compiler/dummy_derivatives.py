@@ -138,10 +138,13 @@ def _choose(
         # Singular at the start values: fall back to a generic (random) point, i.e. a
         # structural choice, and let the run-time check catch a bad one.
         rng = np.random.default_rng(12345)
+        modes = {m.symbol.name() for m in reduced.flat.modes}
         generic = {
-            k: v * (1 + 0.3 * rng.standard_normal()) + 0.1 * rng.standard_normal()
+            k: 1.0
+            if k in modes
+            else v * (1 + 0.3 * rng.standard_normal()) + 0.1 * rng.standard_normal()
             for k, v in point.items()
-        }
+        }  # every switch on: all branches present
         jac = _numeric_jacobian(group, cands, reduced, table, generic)
         chosen = _pivot_columns(jac * weights, m)
     if chosen is None:

@@ -23,7 +23,11 @@ __all__ = ["initial_conditions"]
 
 
 def initial_conditions(
-    model: IndexOneModel, table: SymbolTable, mode: str, x_start: ca.SX
+    model: IndexOneModel,
+    table: SymbolTable,
+    mode: str,
+    x_start: ca.SX,
+    fixed_states: bool = False,
 ) -> list[EquationInfo]:
     """The initial equations; ``x_start[i]`` is the start value of ``model.states[i]``.
 
@@ -62,6 +66,12 @@ def initial_conditions(
             raise BuildError(f"internal error: equation without unknown: {eq.description}")
 
     conditions: list[EquationInfo] = []
+    if fixed_states:  # re-initialization: every state holds its value
+        for i, node in enumerate(states):
+            conditions.append(
+                EquationInfo(table.symbol(node) - x_start[i], "state held", "re-initialization")
+            )
+        return conditions
     state_pos = {n: i for i, n in enumerate(states)}
     fixed = [v for v in sorted(model.reduced.highest) if flat.variables[v].fixed]
     for v in fixed:

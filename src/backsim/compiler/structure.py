@@ -94,6 +94,19 @@ def check_structure(flat: FlatModel) -> FlatModel:
             f"{len(over_v)} unknowns ({', '.join(sorted(names[j] for j in over_v)) or 'none'}):"
         )
         lines += [f"  - {flat.equations[i].description}" for i in eqs]
+        reached = sorted(
+            {
+                flat.variables[v].name
+                for i in eqs
+                for v, _ in table.nodes_in(flat.equations[i].residual)
+                if v in flat.known_index and flat.known_index[v].origin == "prescribed"
+            }
+        )
+        if reached:
+            lines.append(
+                f"  The prescribed {', '.join(reached)} cannot be influenced by any unknown "
+                "here: no freed input acts on it. Free an input that drives it."
+            )
         lines.append(
             "  Remove an equation, or free a prescribed variable among them "
             f"(known signals: {known}), or prescribe one output less."

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["SimulationError", "InitializationError"]
+__all__ = ["SimulationError", "InitializationError", "InverseUnstableError"]
 
 
 class SimulationError(RuntimeError):
@@ -16,3 +16,7 @@ class SimulationError(RuntimeError):
 
 class InitializationError(SimulationError):
     """No consistent initial point: names the block of equations that failed."""
+
+
+class InverseUnstableError(SimulationError):
+    """The inverse model's internal (zero) dynamics are unstable: non-minimum phase."""

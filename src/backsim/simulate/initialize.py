@@ -25,11 +25,16 @@ def initial_point(
     t_seg: float,
     tol: float = 1e-10,
     max_iter: int = 100,
+    blocks: tuple | None = None,
 ) -> np.ndarray:
-    """Values of all nodes at ``t0`` (in ``compiled.init_nodes`` order)."""
+    """Values of all nodes at ``t0`` (in ``compiled.init_nodes`` order).
+
+    ``blocks`` defaults to the initialization problem; pass ``compiled.reinit_blocks`` to
+    restart consistently after a discontinuity with every state held at ``x_start``.
+    """
     w = np.array(guess, dtype=float)
     p_all = params  # parameters, t_seg and modes
-    for block in compiled.init_blocks:
+    for block in compiled.init_blocks if blocks is None else blocks:
         if not block.tears:
             _, _, vals = block.function(np.zeros(0), w, p_all, t0, xs0, x_start)
             w[list(block.targets)] = np.asarray(vals).ravel()

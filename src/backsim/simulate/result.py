@@ -30,6 +30,8 @@ class Result(Mapping[str, np.ndarray]):
     simulate_s: float = 0.0
     #: Events: (time [s], the switch that changed), in order.
     events: tuple[tuple[float, str], ...] = ()
+    #: Diagnostics that did not stop the run (e.g. locally unstable zero dynamics).
+    warnings: tuple[str, ...] = ()
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:

@@ -24,7 +24,7 @@ import numpy as np
 
 from backsim.compiler.codegen import CompiledModel
 from backsim.compiler.errors import BuildError
-from backsim.simulate.errors import SimulationError
+from backsim.simulate.errors import InverseUnstableError, SimulationError
 from backsim.simulate.initialize import initial_point
 from backsim.simulate.result import Result
 
@@ -52,6 +52,7 @@ class SimulationOptions:
     macro_points: int = 25
     event_tol: float = 1e-9
     max_events: int = 10_000
+    check_stability: bool = True
 
 
 class Simulator:
@@ -90,6 +91,7 @@ class Simulator:
             "abstol": options.atol,
             "reltol": options.rtol,
             "max_num_steps": options.max_num_steps,
+            "disable_internal_warnings": True,
         }
         if solver == "cvodes":
             opts["linear_multistep_method"] = "bdf"
@@ -155,6 +157,8 @@ class Simulator:
         run = _Run(self, p)
         try:
             run.initialize(x_start)
+            if self.info.get("backward") and self.options.check_stability:
+                run.check_zero_dynamics(initial=True)
             run.integrate()
         except SimulationError as err:
             err.partial = self._result(run, tic, complete=False, message=str(err))
@@ -185,6 +189,7 @@ class Simulator:
             message=message,
             simulate_s=_time.perf_counter() - tic,
             events=tuple(run.events),
+            warnings=tuple(run.warnings),
         )
 
     def _parameter_vector(self, overrides: Mapping[str, float]) -> np.ndarray:
@@ -218,6 +223,7 @@ class _Run:
         self.columns: list[np.ndarray] = []
         self.times: list[np.ndarray] = []
         self.events: list[tuple[float, str]] = []
+        self.warnings: list[str] = []
 
     # parameters of the normalized-time integrator ---------------------------------
     def t_seg(self, t: float) -> float:
@@ -254,6 +260,84 @@ class _Run:
         self.z = w[list(c.init_tear_pos)] / c.z_scale if c.z_scale.size else np.zeros(0)
         self.t = t0
         self._record(np.array([t0]), self.x[:, None], self.z[:, None])
+        self.health0 = self._health()
+
+    # diagnostics ---------------------------------------------------------------------
+    def _health(self) -> dict[str, float]:
+        """Size of every coefficient or loop Jacobian that could vanish, at the present point."""
+        c = self.c
+        pa = self.p_all(self.t_seg(self.t))
+        out: dict[str, float] = {}
+        if c.health_labels:
+            vals = np.asarray(c.health(self.t, self.x * c.x_scale, self.z * c.z_scale, pa)).ravel()
+            out.update(zip(c.health_labels, np.abs(vals)))
+        if c.torn_blocks:
+            gz = np.asarray(c.linearization(self.t, self.x, self.z, pa)[3])
+            for label, rows, cols in c.torn_blocks:
+                sub = gz[np.ix_(rows, cols)]
+                sv = np.linalg.svd(sub, compute_uv=False) if np.all(np.isfinite(sub)) else [0.0]
+                out[label] = float(np.min(sv))
+        return out
+
+    def diagnosis(self) -> str:
+        """The part of the model closest to singular at the present point, in words."""
+        try:
+            now = self._health()
+        except Exception:  # diagnosis must never hide the original error
+            return ""
+        worst, ratio = None, np.inf
+        for label, value in now.items():
+            ref = self.health0.get(label, 0.0)
+            r = value / ref if ref > 0 else (0.0 if value == 0 else np.inf)
+            if not np.isfinite(value):
+                r = 0.0
+            if r < ratio:
+                worst, ratio = label, r
+        if worst is None or ratio > 1e-3:
+            return ""
+        flat = self.c.sorted.model.flat
+        off = [m.text for m, on in zip(flat.modes, self.modes) if not on]
+        text = (
+            f" The inverse ceases to exist there: {worst} has become singular "
+            f"(size {now[worst]:.3g}, {self.health0.get(worst, float('nan')):.3g} at the start)."
+        )
+        if off:
+            text += f" Switched off at that time: {', '.join(off)}."
+        return text
+
+    def check_zero_dynamics(self, initial: bool) -> None:
+        """Eigenvalues of the linearized internal dynamics; unstable ones make it diverge."""
+        c = self.c
+        n = c.n_model_states
+        if n == 0:
+            return
+        pa = self.p_all(self.t_seg(self.t))
+        fx, fz, gx, gz = (np.asarray(a) for a in c.linearization(self.t, self.x, self.z, pa))
+        a = fx - fz @ np.linalg.solve(gz, gx) if gz.size else fx
+        a = a[:n, :n]
+        if not np.all(np.isfinite(a)):
+            return
+        eig, vec = np.linalg.eig(a)
+        bad = [k for k, lam in enumerate(eig) if lam.real > 1e-6 * max(1.0, abs(lam))]
+        if not bad:
+            return
+        k = max(bad, key=lambda j: eig[j].real)
+        weights = np.abs(vec[:, k])
+        involved = [c.state_names[j] for j in np.argsort(-weights)[:3] if weights[j] > 1e-3]
+        lams = ", ".join(f"{eig[j].real:+.4g}{eig[j].imag:+.4g}j" for j in bad)
+        prescribed = ", ".join(self.sim.info.get("prescribed_outputs", ())) or "the outputs"
+        freed = ", ".join(self.sim.info.get("freed_inputs", ())) or "the freed inputs"
+        msg = (
+            f"the inverse model is unstable at t = {self.t:g} s: its internal (zero) "
+            f"dynamics have the eigenvalue(s) {lams} 1/s, mainly in {', '.join(involved)}. "
+            f"The system is non-minimum phase from {freed} to {prescribed}, so the backward "
+            "result would diverge. Prescribe another output, add the missing dynamics, or "
+            "run with check_stability=False to see the divergence."
+        )
+        if initial:
+            raise InverseUnstableError(msg, time=self.t)
+        if not self.warnings:
+            self.warnings.append(msg)
 
     # integration ---------------------------------------------------------------------
     def integrate(self) -> None:
@@ -263,6 +347,7 @@ class _Run:
         inner_edges = set(sim.edges[1:-1].tolist())
         while self.t < t_end - 1e-14 * max(1.0, abs(t_end)):
             if self.t in inner_edges:
+                self.reinitialize(self.t_seg(self.t + 1e-12))
                 self._record_right_limit()
             seg_end = sim.edges[np.searchsorted(sim.edges, self.t, side="right")]
             ahead = grid[(grid > self.t + 1e-13) & (grid <= seg_end + 1e-13)]
@@ -326,6 +411,8 @@ class _Run:
         if not np.any(bad):
             self._record(targets, xf, zf)
             self.t, self.x, self.z = float(targets[-1]), xf[:, -1], zf[:, -1] if zf.size else self.z
+            if self.sim.info.get("backward") and self.sim.options.check_stability:
+                self.check_zero_dynamics(initial=False)
             return True
         j = int(np.argmax(bad))
         if j > 0:
@@ -375,16 +462,11 @@ class _Run:
             )
         self.modes = new
         self.t, self.x, self.z = t0 + lo, x_lo, z_lo
+        self.reinitialize(ts)
 
     def _record_right_limit(self) -> None:
         """At a source discontinuity, also record the values just after it (same time)."""
         ts = self.t_seg(self.t + 1e-12)
-        if self.sim.has_z:
-            try:
-                _, zf = self._call(self.sim.step_1, self.t, 1e-13, self.x, self.z, ts)
-            except RuntimeError:
-                return
-            self.z = zf[:, -1]
         self._record(np.array([self.t]), self.x[:, None], self.z[:, None], ts)
 
     def _record(
@@ -411,11 +493,41 @@ class _Run:
             )
         self.columns.append(vals)
         self.times.append(t)
+        self.last_values = vals[:, -1]
+
+    def reinitialize(self, ts: float) -> None:
+        """Consistent algebraic values after a jump (source discontinuity or event).
+
+        The states hold; every other node is solved block by block from the values just
+        before the jump. SUNDIALS' own consistent-initialization Newton is then only a
+        check, and it cannot lose its way on a large jump.
+        """
+        c = self.c
+        if not self.sim.has_z:
+            return
+        n = c.n_model_states
+        x_unscaled = self.x * c.x_scale
+        guess = self.last_values[c.init_from_outputs]
+        try:
+            w = initial_point(
+                c,
+                self.p_all(ts),
+                self.t,
+                x_unscaled[n:],
+                x_unscaled[:n],
+                guess,
+                ts,
+                blocks=c.reinit_blocks,
+            )
+        except SimulationError:
+            return  # keep the old values: IDAS tries its own Newton from them
+        self.z = w[list(c.init_tear_pos)] / c.z_scale
 
     def _fail(self, t_target: float, err: Exception | None) -> None:
-        reason = _first_line(err) if err is not None else "non-finite states"
+        reason = _first_line(err).rstrip(". ") if err is not None else "non-finite states"
         raise SimulationError(
-            f"the integrator failed between t = {self.t:.6g} s and {t_target:.6g} s: {reason}",
+            f"the integrator failed between t = {self.t:.6g} s and {t_target:.6g} s: "
+            f"{reason}.{self.diagnosis()} Results up to t = {self.t:.6g} s are kept.",
             time=self.t,
         )
 
@@ -435,5 +547,12 @@ def _merge_close(times: np.ndarray, keep: np.ndarray) -> np.ndarray:
 
 
 def _first_line(err: Exception) -> str:
+    """The last meaningful line of a CasADi error, without the C++ source location."""
+    import re
+
     text = [line for line in str(err).strip().splitlines() if line.strip()]
-    return text[-1] if text else type(err).__name__
+    line = text[-1] if text else type(err).__name__
+    line = re.sub(r"^\S*\.(cpp|hpp):\d+:\s*", "", line)
+    return line.replace(" Consult IDAS documentation.", "").replace(
+        " Consult CVODES documentation.", ""
+    )

@@ -23,6 +23,7 @@ import scipy.linalg
 from backsim.compiler.errors import StateSelectionError
 from backsim.compiler.ir import IndexOneModel, Node, ReducedModel, SelectionLevel
 from backsim.compiler.symbols import SymbolTable
+from backsim.compiler.tearing import solve_linear
 
 __all__ = ["select_states", "evaluation_point"]
 
@@ -48,12 +49,45 @@ def evaluation_point(reduced: ReducedModel, t0: float = 0.0) -> dict[str, float]
             for k in range(min(len(syms), int(min(sig.supplies, len(syms) - 1)) + 1)):
                 f = ca.Function("s", [t, ts, xs], [sig.derivative(k, t, ts, xs)])
                 values[syms[k].name()] = float(f(t0, t0 + 1e-9, x0))
+    _pin(reduced, values)
     for mode in flat.modes:
         syms = ca.symvar(mode.switching)
         g = ca.Function("switching", [ca.vertcat(*syms)], [mode.switching]) if syms else None
         value = float(g([values.get(s.name(), 0.0) for s in syms])) if g else 0.0
         values[mode.symbol.name()] = 1.0 if value >= 0 else 0.0
     return values
+
+
+def _pin(reduced: ReducedModel, values: dict[str, float]) -> None:
+    """Replace start values of variables that an equation fixes by parameters alone.
+
+    ``port.p == p_S`` pins a pressure: its start value is a guess, the equation is not.
+    """
+    flat = reduced.flat
+    table = SymbolTable(flat)
+    known = flat.known_index
+    pinned: set[int] = set()
+    for _ in range(5):
+        changed = False
+        for eq in flat.equations:
+            nodes = [n for n in table.nodes_in(eq.residual) if n[0] not in known]
+            free = [n for n in nodes if n[0] not in pinned]
+            if len(free) != 1 or free[0][1] != 0 or any(n[1] != 0 for n in nodes):
+                continue
+            (v, _), sym = free[0], table.symbol(free[0])
+            got = solve_linear(eq.residual, sym)
+            if got is None:
+                continue
+            expr = got[0]
+            syms = ca.symvar(expr)
+            f = ca.Function("pin", [ca.vertcat(*syms)] if syms else [ca.SX(0, 1)], [expr])
+            value = float(f([values.get(x.name(), 0.0) for x in syms]))
+            if np.isfinite(value):
+                values[sym.name()] = value
+                pinned.add(v)
+                changed = True
+        if not changed:
+            break
 
 
 def select_states(reduced: ReducedModel, t0: float = 0.0) -> IndexOneModel:
@@ -138,13 +172,21 @@ def _choose(
         # Singular at the start values: fall back to a generic (random) point, i.e. a
         # structural choice, and let the run-time check catch a bad one.
         rng = np.random.default_rng(12345)
-        modes = {m.symbol.name() for m in reduced.flat.modes}
-        generic = {
-            k: 1.0
-            if k in modes
-            else v * (1 + 0.3 * rng.standard_normal()) + 0.1 * rng.standard_normal()
-            for k, v in point.items()
-        }  # every switch on: all branches present
+        flat = reduced.flat
+        modes = {m.symbol.name() for m in flat.modes}
+        nominal = {
+            sym.name(): flat.variables[v].nominal
+            for v, syms in enumerate(flat.symbols)
+            for sym in syms
+        }
+        generic = {}  # every switch on, every variable moved by its nominal size
+        for k, v in point.items():
+            if k in modes:
+                generic[k] = 1.0
+            elif k in nominal:
+                generic[k] = v + 0.3 * nominal[k] * rng.standard_normal()
+            else:
+                generic[k] = v  # parameters and time stay exact
         jac = _numeric_jacobian(group, cands, reduced, table, generic)
         chosen = _pivot_columns(jac * weights, m)
     if chosen is None:

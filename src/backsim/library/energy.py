@@ -48,8 +48,10 @@ class HydraulicPowerMeter(Component):
 
     def __init__(self, name: str, *, nominal: float = 1e3):
         super().__init__(name, "hydraulic power meter")
-        self.a = self.add(HydraulicPort("a"))
-        self.b = self.add(HydraulicPort("b"))
+        self.a = HydraulicPort("a")
+        self.add(self.a)
+        self.b = HydraulicPort("b")
+        self.add(self.b)
         self.Q = self.variable("Q", unit="m^3/s", nominal=1e-4, description="flow a -> b")
         self.P = self.variable("P", unit="W", nominal=nominal, description="power a -> b")
         self.E = self.variable(
@@ -81,8 +83,10 @@ class MechanicalPowerMeter(Component):
 
     def __init__(self, name: str, *, nominal: float = 1e3):
         super().__init__(name, "mechanical power meter")
-        self.a = self.add(Flange("a"))
-        self.b = self.add(Flange("b"))
+        self.a = Flange("a")
+        self.add(self.a)
+        self.b = Flange("b")
+        self.add(self.b)
         self.f = self.variable("f", unit="N", nominal=1e3, description="force a -> b")
         self.v = self.variable("v", unit="m/s", nominal=0.1)
         self.P = self.variable("P", unit="W", nominal=nominal, description="power a -> b")

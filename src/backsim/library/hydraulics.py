@@ -39,12 +39,14 @@ class HydraulicPort(Connector):
     """Hydraulic port: pressure ``p`` [Pa] (potential), volume flow ``q`` [m^3/s] (flow).
 
     ``q`` is positive into the component owning the port (Modelica.Fluid's ``m_flow``
-    convention, here as an incompressible volume flow).
+    convention, here as an incompressible volume flow). The port's start values are 0, so
+    that a connection set takes its start pressure from the component that knows one
+    (a source's pressure, a chamber's ``p_start``).
     """
 
     def __init__(self, name: str):
         super().__init__(name)
-        self.p = self.potential("p", unit="Pa", nominal=1e7, start=1e5, description="pressure")
+        self.p = self.potential("p", unit="Pa", nominal=1e7, description="pressure")
         self.q = self.flow("q", unit="m^3/s", nominal=1e-4, description="volume flow in")
 
 
@@ -62,7 +64,9 @@ class PressureSource(Component):
     def __init__(self, name: str, p: ParameterLike):
         super().__init__(name, "constant-pressure source")
         self.p = shared_parameter(self, "p", p, unit="Pa", description="supply pressure")
-        self.port = self.add(HydraulicPort("port"))
+        self.port = HydraulicPort("port")
+        self.add(self.port)
+        self.port.p.start = self.p.value  # a consistent guess for the whole connection set
         self.Q = self.variable("Q", unit="m^3/s", nominal=1e-4, description="delivered flow")
         self.P = self.variable("P", unit="W", nominal=1e3, description="delivered power")
         self.equations(
@@ -85,7 +89,9 @@ class Tank(Component):
     def __init__(self, name: str, p: ParameterLike):
         super().__init__(name, "tank")
         self.p = shared_parameter(self, "p", p, unit="Pa", description="tank pressure")
-        self.port = self.add(HydraulicPort("port"))
+        self.port = HydraulicPort("port")
+        self.add(self.port)
+        self.port.p.start = self.p.value  # a consistent guess for the whole connection set
         self.Q = self.variable("Q", unit="m^3/s", nominal=1e-4, description="flow into tank")
         self.P = self.variable("P", unit="W", nominal=1e3, description="power into tank")
         self.equations(
@@ -137,10 +143,14 @@ class ServoValve(Component):
         self.dp_small = p(self, "dp_small", dp_small, unit="Pa", description="regularization")
         self.omega = p(self, "omega", omega, unit="rad/s", description="spool eigenfrequency")
         self.D = p(self, "D", D, unit="1", description="spool damping ratio")
-        self.P = self.add(HydraulicPort("P"))
-        self.T = self.add(HydraulicPort("T"))
-        self.A = self.add(HydraulicPort("A"))
-        self.B = self.add(HydraulicPort("B"))
+        self.P = HydraulicPort("P")
+        self.add(self.P)
+        self.T = HydraulicPort("T")
+        self.add(self.T)
+        self.A = HydraulicPort("A")
+        self.add(self.A)
+        self.B = HydraulicPort("B")
+        self.add(self.B)
         self.u = self.input("u", unit="1", nominal=0.1, description="valve command")
         self.x_V = self.variable(
             "x_V", unit="1", nominal=0.1, min=-1.0, max=1.0, description="valve opening"
@@ -240,9 +250,12 @@ class DifferentialCylinder(Component):
         self.V_0B = p(self, "V_0B", V_0B, unit="m^3", description="dead volume B")
         self.E_max = p(self, "E_max", E_max, unit="Pa", description="oil bulk modulus")
         self.C_Li = p(self, "C_Li", C_Li, unit="m^3/(s*Pa)", description="leakage coefficient")
-        self.A = self.add(HydraulicPort("A"))
-        self.B = self.add(HydraulicPort("B"))
-        self.flange = self.add(Flange("flange"))
+        self.A = HydraulicPort("A")
+        self.add(self.A)
+        self.B = HydraulicPort("B")
+        self.add(self.B)
+        self.flange = Flange("flange")
+        self.add(self.flange)
         v = self.variable
         self.x_p = v(
             "x_p", unit="m", nominal=0.1, start=x_start, fixed=fixed, min=0.0, max=self.stroke
@@ -282,9 +295,9 @@ class DifferentialCylinder(Component):
             (self.F == (p_A - alpha * p_B) * A_p).named("hydraulic force"),
             self.flange.f == -self.F,
             (self.P_leakage == self.Q_Li * (p_B - p_A)).named("leakage power"),
-            (
-                self.P_compression == p_A * self.C_hA * der(p_A) + p_B * self.C_hB * der(p_B)
-            ).named("compression power"),
+            (self.P_compression == p_A * self.C_hA * der(p_A) + p_B * self.C_hB * der(p_B)).named(
+                "compression power"
+            ),
         )
 
 
@@ -309,7 +322,8 @@ class FixedVolume(Component):
         super().__init__(name, "fixed volume")
         self.V = shared_parameter(self, "V", V, unit="m^3", description="volume")
         self.E_max = shared_parameter(self, "E_max", E_max, unit="Pa", description="bulk modulus")
-        self.port = self.add(HydraulicPort("port"))
+        self.port = HydraulicPort("port")
+        self.add(self.port)
         self.p = self.variable("p", unit="Pa", nominal=1e7, start=p_start, fixed=fixed)
         self.C_h = self.variable("C_h", unit="m^3/Pa", start=1e-13, nominal=1e-13)
         self.equations(

@@ -92,8 +92,10 @@ class Mass(Component):
     ):
         super().__init__(name, "translational mass")
         self.m = shared_parameter(self, "m", m, unit="kg", description="mass")
-        self.flange_a = self.add(Flange("flange_a"))
-        self.flange_b = self.add(Flange("flange_b"))
+        self.flange_a = Flange("flange_a")
+        self.add(self.flange_a)
+        self.flange_b = Flange("flange_b")
+        self.add(self.flange_b)
         self.s = self.variable("s", unit="m", nominal=0.1, start=s_start, fixed=fixed)
         self.v = self.variable("v", unit="m/s", nominal=0.1, start=v_start, fixed=fixed)
         self.E_kinetic = self.variable(
@@ -119,7 +121,8 @@ class Fixed(Component):
     def __init__(self, name: str, s0: ParameterLike = 0.0):
         super().__init__(name, "fixed point")
         self.s0 = shared_parameter(self, "s0", s0, unit="m", description="fixed position")
-        self.flange = self.add(Flange("flange"))
+        self.flange = Flange("flange")
+        self.add(self.flange)
         self.equations(self.flange.s == self.s0)
 
 
@@ -142,8 +145,10 @@ class Spring(Component):
         self.s_rel0 = shared_parameter(
             self, "s_rel0", s_rel0, unit="m", description="unstretched length"
         )
-        self.flange_a = self.add(Flange("flange_a"))
-        self.flange_b = self.add(Flange("flange_b"))
+        self.flange_a = Flange("flange_a")
+        self.add(self.flange_a)
+        self.flange_b = Flange("flange_b")
+        self.add(self.flange_b)
         self.s_rel = self.variable("s_rel", unit="m", nominal=0.1)
         self.f = self.variable("f", unit="N", nominal=1e3, description="spring force")
         self.E_potential = self.variable("E_potential", unit="J", nominal=1.0)
@@ -175,8 +180,10 @@ class Damper(Component):
     def __init__(self, name: str, d: ParameterLike):
         super().__init__(name, "linear damper")
         self.d = shared_parameter(self, "d", d, unit="N*s/m", description="damping")
-        self.flange_a = self.add(Flange("flange_a"))
-        self.flange_b = self.add(Flange("flange_b"))
+        self.flange_a = Flange("flange_a")
+        self.add(self.flange_a)
+        self.flange_b = Flange("flange_b")
+        self.add(self.flange_b)
         self.s_rel = self.variable("s_rel", unit="m", nominal=0.1)
         self.v_rel = self.variable("v_rel", unit="m/s", nominal=0.1)
         self.f = self.variable("f", unit="N", nominal=1e3, description="damper force")
@@ -226,7 +233,8 @@ class StribeckFriction(Component):
         self.F_s0 = p(self, "F_s0", F_s0, unit="N", description="Stribeck force")
         self.c_s = p(self, "c_s", c_s, unit="m/s", description="Stribeck velocity")
         self.gamma = p(self, "gamma", gamma, unit="s/m", description="smooth-sign steepness")
-        self.flange = self.add(Flange("flange"))
+        self.flange = Flange("flange")
+        self.add(self.flange)
         self.v = self.variable("v", unit="m/s", nominal=0.1)
         self.F_f = self.variable("F_f", unit="N", nominal=100.0, description="friction force")
         self.P_loss = self.variable("P_loss", unit="W", nominal=1e2)
@@ -253,7 +261,8 @@ class ForceSource(Component):
     def __init__(self, name: str):
         super().__init__(name, "force source")
         self.f = self.input("f", unit="N", nominal=1e3, description="driving force")
-        self.flange = self.add(Flange("flange"))
+        self.flange = Flange("flange")
+        self.add(self.flange)
         self.v = self.variable("v", unit="m/s", nominal=0.1)
         self.P = self.variable("P", unit="W", nominal=1e3, description="delivered power")
         self.equations(
@@ -275,7 +284,8 @@ class LoadForce(Component):
     def __init__(self, name: str):
         super().__init__(name, "load force")
         self.f = self.input("f", unit="N", nominal=1e4, description="load force")
-        self.flange = self.add(Flange("flange"))
+        self.flange = Flange("flange")
+        self.add(self.flange)
         self.v = self.variable("v", unit="m/s", nominal=0.1)
         self.P_load = self.variable(
             "P_load", unit="W", nominal=1e3, description="mechanical power on the load"
@@ -295,7 +305,8 @@ class PositionSensor(Component):
 
     def __init__(self, name: str):
         super().__init__(name, "position sensor")
-        self.flange = self.add(Flange("flange"))
+        self.flange = Flange("flange")
+        self.add(self.flange)
         self.s: Variable = self.output("s", unit="m", nominal=0.1)
         self.equations(self.s == self.flange.s, self.flange.f == 0.0)
 
@@ -308,6 +319,7 @@ class VelocitySensor(Component):
 
     def __init__(self, name: str):
         super().__init__(name, "velocity sensor")
-        self.flange = self.add(Flange("flange"))
+        self.flange = Flange("flange")
+        self.add(self.flange)
         self.v: Variable = self.output("v", unit="m/s", nominal=0.1)
         self.equations(self.v == der(self.flange.s), self.flange.f == 0.0)

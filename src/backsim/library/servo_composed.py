@@ -81,33 +81,34 @@ class ServoDrive(Component):
         p_mid = 0.5 * (values["p_S"] + values["p_T"])
 
         # components --------------------------------------------------------------------
-        self.supply = self.add(PressureSource("supply", P["p_S"]))
-        self.tank = self.add(Tank("tank", P["p_T"]))
-        self.valve = self.add(
-            ServoValve("valve", P["c_V"], P["x_o"], P["dp_small"], P["omega_V"], P["D_V"])
+        self.supply = PressureSource("supply", P["p_S"])
+        self.add(self.supply)
+        self.tank = Tank("tank", P["p_T"])
+        self.add(self.tank)
+        self.valve = ServoValve("valve", P["c_V"], P["x_o"], P["dp_small"], P["omega_V"], P["D_V"])
+        self.add(self.valve)
+        self.cylinder = DifferentialCylinder(
+            "cylinder",
+            P["A_p"],
+            P["alpha"],
+            P["s"],
+            P["V_0A"],
+            P["V_0B"],
+            P["E_max"],
+            P["C_Li"],
+            p_min=P["p_T"],
+            p_max=P["p_S"],
+            p_start=p_mid,
         )
-        self.cylinder = self.add(
-            DifferentialCylinder(
-                "cylinder",
-                P["A_p"],
-                P["alpha"],
-                P["s"],
-                P["V_0A"],
-                P["V_0B"],
-                P["E_max"],
-                P["C_Li"],
-                p_min=P["p_T"],
-                p_max=P["p_S"],
-                p_start=p_mid,
-            )
+        self.add(self.cylinder)
+        self.mass = Mass("mass", P["m"])
+        self.add(self.mass)
+        self.friction = StribeckFriction(
+            "friction", P["sigma"], P["F_c0"], P["F_s0"], P["c_s"], P["gamma"]
         )
-        self.mass = self.add(Mass("mass", P["m"]))
-        self.friction = self.add(
-            StribeckFriction(
-                "friction", P["sigma"], P["F_c0"], P["F_s0"], P["c_s"], P["gamma"]
-            )
-        )
-        self.load = self.add(LoadForce("load"))
+        self.add(self.friction)
+        self.load = LoadForce("load")
+        self.add(self.load)
         self.connect(self.supply.port, self.valve.P)
         self.connect(self.tank.port, self.valve.T)
         self.connect(self.valve.A, self.cylinder.A)
@@ -152,8 +153,8 @@ class ServoDrive(Component):
             "E_compression": cyl.P_compression,
         }
         for key, (meter_name, text) in _ENERGIES.items():
-            meter = self.add(EnergyMeter(meter_name))
-            assert isinstance(meter, EnergyMeter)
+            meter = EnergyMeter(meter_name)
+            self.add(meter)
             self.equations((meter.P == powers[key]).named(f"{key}: power of {text}"))
             setattr(self, key, self._alias(key, meter.E, text))
 

@@ -97,11 +97,17 @@ class Simulator:
             opts["linear_multistep_method"] = "bdf"
         else:
             opts["suppress_algebraic"] = True
+            opts["calc_ic"] = True
         m = max(1, int(options.macro_points))
         self.macro = m
         taus = [(j + 1) / m for j in range(m)]
         self.step_m = ca.integrator("macro", solver, ndae, 0.0, taus, opts)
         self.step_1 = ca.integrator("single", solver, ndae, 0.0, [1.0], opts)
+        # For a few microseconds after a hard jump, when the strict corrector cannot start.
+        loose = dict(
+            opts, reltol=max(100 * options.rtol, 1e-6), abstol=max(1e3 * options.atol, 1e-7)
+        )
+        self.step_rescue = ca.integrator("rescue", solver, ndae, 0.0, [1.0], loose)
         self.outputs_m = compiled.outputs.map(m)
         self.switching_m = compiled.switching.map(m)
         self._aliases = info.get("aliases", ())
@@ -224,6 +230,7 @@ class _Run:
         self.times: list[np.ndarray] = []
         self.events: list[tuple[float, str]] = []
         self.warnings: list[str] = []
+        self.rescues = 0
 
     # parameters of the normalized-time integrator ---------------------------------
     def t_seg(self, t: float) -> float:
@@ -402,6 +409,8 @@ class _Run:
         except RuntimeError as err:
             if macro:
                 return False
+            if self._rescue(min(h, 1e-5), ts):
+                return True  # moved on a little; the next call continues on the grid
             self._fail(targets[-1], err)
         if not (np.all(np.isfinite(xf)) and np.all(np.isfinite(zf))):
             if macro:
@@ -420,6 +429,21 @@ class _Run:
             self.t, self.x = float(targets[j - 1]), xf[:, j - 1]
             self.z = zf[:, j - 1] if zf.size else self.z
         self._locate_event(float(targets[j]), ts)
+        return True
+
+    def _rescue(self, h: float, ts: float) -> bool:
+        """Cross a short stretch after a hard jump with looser tolerances."""
+        try:
+            xf, zf = self._call(self.sim.step_rescue, self.t, h, self.x, self.z, ts)
+        except RuntimeError:
+            return False
+        if not (np.all(np.isfinite(xf)) and np.all(np.isfinite(zf))):
+            return False
+        if self._inconsistent(np.array([self.t + h]), xf, zf, ts)[0]:
+            return False
+        self.t, self.x = self.t + h, xf[:, -1]
+        self.z = zf[:, -1] if zf.size else self.z
+        self.rescues += 1
         return True
 
     def _locate_event(self, t_right: float, ts: float) -> None:

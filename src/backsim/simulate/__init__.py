@@ -33,12 +33,16 @@ def build(
     rtol: float = 1e-8,
     atol: float = 1e-10,
     max_step: float | None = None,
+    jit: bool = False,
+    check_stability: bool = True,
 ) -> Simulator:
     """Compile ``model`` and prepare its integrators; returns a reusable simulator.
 
     ``init``: ``"steady"`` (all state derivatives zero, except for variables declared
     ``fixed=True``, which start at their start value) or ``"start"`` (every state at its
-    start value).
+    start value). ``jit`` compiles the DAE with gcc (about a second, then ~3x faster
+    runs: worth it for sweeps). ``check_stability`` refuses an inverse whose internal
+    dynamics are unstable (non-minimum phase).
     """
     tic = time.perf_counter()
     comp: Compilation = compile_model(model, init=init, t0=t_start)
@@ -50,6 +54,8 @@ def build(
         rtol=rtol,
         atol=atol,
         max_step=max_step,
+        jit=jit,
+        check_stability=check_stability,
     )
     sim = Simulator(comp.compiled, options, comp.info())
     sim.compilation = comp  # type: ignore[attr-defined]

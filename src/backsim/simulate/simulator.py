@@ -53,6 +53,8 @@ class SimulationOptions:
     event_tol: float = 1e-9
     max_events: int = 10_000
     check_stability: bool = True
+    #: Compile the DAE to machine code with gcc (about a second once; runs ~3x faster).
+    jit: bool = False
 
 
 class Simulator:
@@ -93,6 +95,10 @@ class Simulator:
             "max_num_steps": options.max_num_steps,
             "disable_internal_warnings": True,
         }
+        if options.max_step is not None:
+            opts["max_step_size"] = options.max_step
+        if options.jit:
+            opts.update(jit=True, compiler="shell", jit_options={"flags": ["-O1"]})
         if solver == "cvodes":
             opts["linear_multistep_method"] = "bdf"
         else:
@@ -385,19 +391,24 @@ class _Run:
         zf = np.asarray(sol["zf"]) if self.sim.has_z else np.zeros((0, xf.shape[1]))
         return xf, zf
 
+    def _switching(self, t: np.ndarray, xf: np.ndarray, zf: np.ndarray, ts: float) -> np.ndarray:
+        """Switching functions (modes x columns) at the output columns of a call."""
+        c, n, m = self.c, len(t), self.sim.macro
+        pa = self.p_all(ts)
+        x = xf * c.x_scale[:, None]
+        z = zf * c.z_scale[:, None] if zf.size else np.zeros((0, n))
+        if n == m:
+            return np.asarray(self.sim.switching_m(t, x, z, np.repeat(pa[:, None], m, axis=1)))
+        return np.column_stack(
+            [np.asarray(c.switching(t[j], x[:, j], z[:, j], pa)).ravel() for j in range(n)]
+        )
+
     def _inconsistent(self, t: np.ndarray, xf: np.ndarray, zf: np.ndarray, ts: float) -> np.ndarray:
         """Boolean per output column: some switching function left its mode."""
         if self.modes.size == 0:
             return np.zeros(len(t), dtype=bool)
-        c = self.c
-        out = np.zeros(len(t), dtype=bool)
-        pa = self.p_all(ts)
-        for j in range(len(t)):
-            g = np.asarray(
-                c.switching(t[j], xf[:, j] * c.x_scale, zf[:, j] * c.z_scale, pa)
-            ).ravel()
-            out[j] = not np.array_equal((g >= 0).astype(float), self.modes)
-        return out
+        g = self._switching(t, xf, zf, ts)
+        return np.any((g >= 0).astype(float) != self.modes[:, None], axis=0)
 
     def _advance(self, targets: np.ndarray, macro: bool) -> bool:
         """Integrate to ``targets``; handle an event inside. False: retry with single steps."""
@@ -447,18 +458,53 @@ class _Run:
         return True
 
     def _locate_event(self, t_right: float, ts: float) -> None:
-        """Bisect for the first mode change in (self.t, t_right]; flip the modes there."""
+        """Find the first mode change in (self.t, t_right]; flip the modes there.
+
+        Illinois (regula falsi) on the switching functions that changed sign, re-integrating
+        from the left end for every trial; bracketing is kept, so it cannot jump an event.
+        """
         opts = self.sim.options
         lo, hi = 0.0, t_right - self.t
         x_lo, z_lo = self.x, self.z
         t0 = self.t
-        while hi - lo > opts.event_tol:
-            mid = 0.5 * (lo + hi)
-            xf, zf = self._call(self.sim.step_1, t0, mid, self.x, self.z, ts)
-            if self._inconsistent(np.array([t0 + mid]), xf, zf, ts)[0]:
-                hi = mid
+        sign = 2 * self.modes - 1  # +1 where g must stay >= 0
+
+        def trial(tau: float) -> tuple[float, bool, np.ndarray, np.ndarray]:
+            xf, zf = self._call(self.sim.step_1, t0, tau, self.x, self.z, ts)
+            g = self._switching(np.array([t0 + tau]), xf, zf, ts)[:, 0]
+            return float(np.min(sign * g)), bool(np.any((g >= 0) != (self.modes > 0))), xf, zf
+
+        g_lo = float(
+            np.min(
+                sign
+                * self._switching(
+                    np.array([t0]),
+                    self.x[:, None],
+                    self.z[:, None] if self.z.size else np.zeros((0, 1)),
+                    ts,
+                )[:, 0]
+            )
+        )
+        g_hi, _, _, _ = trial(hi)
+        side = 0
+        for _ in range(60):
+            if hi - lo <= opts.event_tol:
+                break
+            tau = (g_lo * hi - g_hi * lo) / (g_lo - g_hi) if g_lo != g_hi else 0.5 * (lo + hi)
+            if not lo < tau < hi:
+                tau = 0.5 * (lo + hi)
+            g_mid, bad, xf, zf = trial(tau)
+            if bad:
+                hi, g_hi = tau, g_mid
+                if side == -1:
+                    g_lo *= 0.5  # Illinois: the end that stays is pulled in
+                side = -1
             else:
-                lo, x_lo, z_lo = mid, xf[:, -1], zf[:, -1] if zf.size else self.z
+                lo, g_lo = tau, g_mid
+                x_lo, z_lo = xf[:, -1], zf[:, -1] if zf.size else self.z
+                if side == 1:
+                    g_hi *= 0.5
+                side = 1
         if lo > 0:
             self._record(
                 np.array([t0 + lo]), x_lo[:, None], z_lo[:, None] if z_lo.size else np.zeros((0, 1))

@@ -48,3 +48,70 @@ def test_forward_of_backward_reproduces_the_prescribed_output(system):
     forward = bs.Model(TransferFunction("G", b=b, a=a)).prescribe("u", Spline.from_result(res, "u"))
     fwd = bs.simulate(forward, T_END, output_step=1e-3, rtol=1e-10, atol=1e-12, init="start")
     assert np.max(np.abs(fwd["y"] - res["y"])) < 1e-6
+
+
+# --- random connection graphs of library components -----------------------------------
+from backsim.compiler import check_structure, eliminate_aliases, flatten  # noqa: E402
+from backsim.compiler.errors import StructuralError  # noqa: E402
+from backsim.library import mechanics as mech  # noqa: E402
+from backsim.library.signals import Constant  # noqa: E402
+
+_PARTS = {
+    "mass": lambda n: mech.Mass(n, 1.0),
+    "spring": lambda n: mech.Spring(n, 100.0),
+    "damper": lambda n: mech.Damper(n, 5.0),
+    "fixed": lambda n: mech.Fixed(n),
+    "force": lambda n: mech.ForceSource(n),
+}
+
+
+def _flanges(part: bs.Component) -> list[bs.Connector]:
+    return [c for c in part.children() if isinstance(c, mech.Flange)]
+
+
+@st.composite
+def mechanisms(draw):  # type: ignore[no-untyped-def]
+    kinds = draw(st.lists(st.sampled_from(sorted(_PARTS)), min_size=1, max_size=6))
+    n_nodes = draw(st.integers(1, 4))
+    ends = []
+    for kind in kinds:
+        n_flanges = {"fixed": 1, "force": 1}.get(kind, 2)
+        ends.append([draw(st.integers(0, n_nodes - 1)) for _ in range(n_flanges)])
+    return kinds, ends
+
+
+class _Mechanism(bs.Component):
+    def __init__(self, kinds, ends):  # type: ignore[no-untyped-def]
+        super().__init__("mechanism")
+        first_at: dict[int, bs.Connector] = {}
+        for i, (kind, nodes) in enumerate(zip(kinds, ends)):
+            part = self.add(_PARTS[kind](f"{kind}{i}"))
+            for flange, node in zip(_flanges(part), nodes):
+                if node in first_at:
+                    self.connect(first_at[node], flange)
+                else:
+                    first_at[node] = flange
+
+
+@given(mechanisms())
+def test_random_mechanisms_flatten_square_or_are_refused_clearly(mechanism):
+    kinds, ends = mechanism
+    system = _Mechanism(kinds, ends)
+    model = bs.Model(system)
+    for i, kind in enumerate(kinds):
+        if kind == "force":
+            model = model.prescribe(f"{kind}{i}.f", Constant(1.0))
+    try:
+        checked = check_structure(eliminate_aliases(flatten(model)))
+    except StructuralError as err:
+        text = str(err)
+        assert err.variables or err.equations  # names what is wrong
+        # What is wrong (e.g. both ends of a part on one node, two forces on one node) ...
+        assert any(k in text for k in ("structurally singular", "redundant", "over-determined"))
+        # ... and what to do.
+        assert any(
+            k in text
+            for k in ("Add an equation", "Remove an equation", "remove it", "prescribe only one")
+        )
+        return
+    assert len(checked.equations) == len(checked.unknown_variables())

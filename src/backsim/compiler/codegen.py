@@ -112,7 +112,8 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
         order = model.reduced.known_orders.get(ks.variable, 0)
         for k in range(order + 1):
             known_syms.append(table.symbol((ks.variable, k)))
-            known_defs.append(ks.signal.derivative(k, t, t_seg, xs_k))
+            # densify: a derivative that is structurally zero (a ramp's second) is SX(00)
+            known_defs.append(ca.densify(ca.SX(ks.signal.derivative(k, t, t_seg, xs_k))))
     xs = ca.vertcat(*xs_parts) if xs_parts else ca.SX(0, 1)
 
     states = list(model.states)

@@ -1,0 +1,234 @@
+"""Figures of a study (matplotlib, no GUI): each function returns a Figure to save.
+
+- :func:`duty_cycle_figure`: the prescribed signals over time with their unfiltered
+  references (paper Fig. 8: position, velocity, load);
+- :func:`valve_figure`: valve opening, chamber pressures and cumulated energies on three
+  stacked axes (paper Figs. 9 and 10), with the limits drawn in;
+- :func:`friction_figure`: friction force over velocity as the model computes it (Fig. 6);
+- :func:`comparison_figure`: the variants side by side.
+
+Values are shown in the case's display units (``report.display_units``: bar, %, kN...).
+The functions build :class:`matplotlib.figure.Figure` objects directly (no pyplot state),
+so they work without a display.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from backsim.studies.case import Case, convert
+from backsim.studies.evaluate import FrictionCurve, Study, VariantRun
+
+__all__ = ["comparison_figure", "duty_cycle_figure", "friction_figure", "valve_figure"]
+
+_WIDTH = 8.0  # in
+_PANEL = 2.4  # in per stacked axis
+
+
+def _shown(case: Case, name: str, values: np.ndarray | float) -> np.ndarray:
+    """``values`` of variable ``name`` converted to its display unit."""
+    scale = convert(1.0, case.unit(name), case.display_unit(name))
+    return np.asarray(values, dtype=float) * scale
+
+
+def _axis_label(case: Case, names: Sequence[str]) -> str:
+    units = {case.display_unit(n) for n in names}
+    unit = units.pop() if len(units) == 1 else "mixed"
+    return f"{', '.join(names)} [{unit}]"
+
+
+def _phases(ax: Axes, case: Case, *, labels: bool) -> None:
+    """Phase boundaries as dotted lines; phase names along the top of ``ax``."""
+    for i, p in enumerate(case.phases):
+        if i > 0 or p.start > case.simulation.t_start:
+            ax.axvline(p.start, color="0.6", lw=0.8, ls=":")
+        if labels:
+            ax.text(
+                0.5 * (p.start + p.end),
+                1.02,
+                p.label or p.name,
+                transform=ax.get_xaxis_transform(),
+                ha="center",
+                va="bottom",
+                fontsize=8,
+                color="0.35",
+            )
+
+
+def _bounds(ax: Axes, run: VariantRun, case: Case, name: str) -> None:
+    """Draw the bounds the study checked on variable ``name`` as dashed lines."""
+    for b in run.bounds:
+        if b.variable == name:
+            y = float(_shown(case, name, b.limit))
+            ax.axhline(y, color="tab:red", lw=0.8, ls="--", alpha=0.7)
+            text = b.parameter or f"{y:g} {case.display_unit(name)}"
+            ax.text(
+                1.0,
+                y,
+                f" {text}",
+                transform=ax.get_yaxis_transform(),
+                color="tab:red",
+                fontsize=7,
+                va="center",
+                ha="left",
+            )
+
+
+def _stacked(n: int, title: str) -> tuple[Figure, list[Axes]]:
+    fig = Figure(figsize=(_WIDTH, 0.8 + _PANEL * n), layout="constrained")
+    axes = list(np.atleast_1d(fig.subplots(n, 1, sharex=True)))
+    fig.suptitle(title, fontsize=11)
+    return fig, axes
+
+
+def duty_cycle_figure(run: VariantRun, case: Case) -> Figure:
+    """Each variable of ``figures.duty_cycle`` over time; a prescribed one together with
+    its reference before the filter (dashed)."""
+    names = case.figures.duty_cycle
+    fig, axes = _stacked(len(names), f"Duty cycle ({run.variant.label})")
+    t = run.result.time
+    refs = {s.variable: s for s in case.duty_cycle}
+    for i, (ax, name) in enumerate(zip(axes, names, strict=True)):
+        ax.plot(t, _shown(case, name, run.result[name]), lw=1.4, label=name)
+        sig = refs.get(name)
+        if sig is not None and sig.filter is not None:
+            raw = sig.raw_signal().evaluate(t)
+            ax.plot(
+                t,
+                _shown(case, name, raw),
+                lw=0.9,
+                ls="--",
+                color="0.45",
+                label=f"{sig.label} (before filter)",
+            )
+            ax.legend(loc="best", fontsize=8, frameon=False)
+        ax.set_ylabel(_axis_label(case, [name]))
+        ax.grid(alpha=0.3)
+        _phases(ax, case, labels=i == 0)
+    axes[-1].set_xlabel("time [s]")
+    return fig
+
+
+def valve_figure(run: VariantRun, case: Case) -> Figure:
+    """Valve opening, pressures and cumulated energies over time, each on its own axis
+    (the panels the case configures), with the limits as dashed red lines."""
+    spec = case.figures
+    panels: list[str] = []
+    if spec.valve:
+        panels.append("valve")
+    if spec.pressures:
+        panels.append("pressures")
+    if spec.energies:
+        panels.append("energies")
+    fig, axes = _stacked(max(1, len(panels)), f"Valve, pressures, energies ({run.variant.label})")
+    res, t = run.result, run.result.time
+    for i, (ax, panel) in enumerate(zip(axes, panels, strict=False)):
+        if panel == "valve":
+            assert spec.valve is not None
+            ax.plot(t, _shown(case, spec.valve, res[spec.valve]), lw=1.2, label=spec.valve)
+            _bounds(ax, run, case, spec.valve)
+            ax.set_ylabel(_axis_label(case, [spec.valve]))
+        elif panel == "pressures":
+            for name in spec.pressures:
+                ax.plot(t, _shown(case, name, res[name]), lw=1.2, label=name)
+            _bounds(ax, run, case, spec.pressures[0])
+            ax.set_ylabel(_axis_label(case, spec.pressures))
+        else:
+            unit = case.display_unit(spec.energies[0][0])
+            for parts in spec.energies:
+                total = sum(np.asarray(res[p], dtype=float) for p in parts)
+                ax.plot(t, _shown(case, parts[0], total), lw=1.2, label=" + ".join(parts))
+            ax.set_ylabel(f"cumulated energy [{unit}]")
+        ax.legend(loc="best", fontsize=8, frameon=False)
+        ax.grid(alpha=0.3)
+        _phases(ax, case, labels=i == 0)
+    axes[-1].set_xlabel("time [s]")
+    return fig
+
+
+def friction_figure(curve: FrictionCurve, case: Case) -> Figure:
+    """Friction force over velocity, from the model's equations (paper Fig. 6)."""
+    fig = Figure(figsize=(6.0, 4.2), layout="constrained")
+    ax = fig.subplots()
+    v = _shown(case, curve.velocity_name, curve.velocity)
+    f = _shown(case, curve.force_name, curve.force)
+    ax.plot(v, f, lw=1.4)
+    ax.axhline(0.0, color="0.6", lw=0.6)
+    ax.axvline(0.0, color="0.6", lw=0.6)
+    ax.set_xlabel(_axis_label(case, [curve.velocity_name]))
+    ax.set_ylabel(_axis_label(case, [curve.force_name]))
+    ax.set_title(
+        f"Friction {curve.force_name}({curve.velocity_name}) as the model computes it", fontsize=10
+    )
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def comparison_figure(study: Study) -> Figure:
+    """Variants side by side: cumulated energy drawn over time, energy drawn per phase,
+    and where the energy goes (mechanical work and losses by kind)."""
+    case = study.case
+    e_in = case.report.energy_in
+    unit = case.display_unit(e_in)
+    fig = Figure(figsize=(15.0, 4.8), layout="constrained")
+    ax_t, ax_p, ax_b = fig.subplots(1, 3)
+    names = [r.variant.label for r in study.runs]
+
+    for r in study.runs:
+        ax_t.plot(r.result.time, _shown(case, e_in, r.result[e_in]), lw=1.4, label=r.variant.label)
+    _phases(ax_t, case, labels=True)
+    ax_t.set_xlabel("time [s]")
+    ax_t.set_ylabel(f"{e_in} (cumulated) [{unit}]")
+    ax_t.legend(fontsize=8, frameon=False)
+    ax_t.grid(alpha=0.3)
+
+    groups = [*(p.name for p in case.phases), "total"]
+    width = 0.8 / max(1, len(study.runs))
+    x = np.arange(len(groups))
+    for k, r in enumerate(study.runs):
+        vals = [r.phases[g].energy_in for g in groups[:-1]] + [r.total.energy_in]
+        bars = ax_p.bar(
+            x + (k - (len(study.runs) - 1) / 2) * width,
+            _shown(case, e_in, np.array(vals)),
+            width,
+            label=r.variant.label,
+        )
+        ax_p.bar_label(bars, fmt="%.0f", fontsize=7)
+    ax_p.set_xticks(x, [next((p.label for p in case.phases if p.name == g), g) for g in groups])
+    ax_p.set_ylabel(f"energy drawn [{unit}]")
+    ax_p.legend(fontsize=8, frameon=False)
+    ax_p.grid(alpha=0.3, axis="y")
+
+    kinds = ["mechanical"] if case.report.energy_mech else []
+    kinds += list(case.report.losses)
+    pos = np.zeros(len(study.runs))
+    neg = np.zeros(len(study.runs))
+    xb = np.arange(len(study.runs))
+    for kind in kinds:
+        vals = np.array(
+            [
+                (r.total.energy_mech or 0.0) if kind == "mechanical" else r.total.losses[kind]
+                for r in study.runs
+            ]
+        )
+        vals = _shown(case, e_in, vals)
+        bottom = np.where(vals >= 0, pos, neg)
+        ax_b.bar(xb, vals, 0.6, bottom=bottom, label=kind)
+        pos += np.where(vals >= 0, vals, 0.0)
+        neg += np.where(vals < 0, vals, 0.0)
+    for k, r in enumerate(study.runs):
+        text = f"{float(_shown(case, e_in, r.total.energy_in)):.0f} {unit}"
+        if r is not study.baseline:
+            text += f"\n{-study.reduction(r.name):+.1f} %"
+        ax_b.text(xb[k], pos[k], text, ha="center", va="bottom", fontsize=8)
+    ax_b.set_xticks(xb, names)
+    ax_b.set_ylabel(f"where the energy goes [{unit}]")
+    ax_b.set_ylim(top=1.15 * max(pos.max(), 1e-12))
+    ax_b.legend(fontsize=7, frameon=False, ncols=2)
+    ax_b.grid(alpha=0.3, axis="y")
+    fig.suptitle(f"{case.title}: variants compared", fontsize=11)
+    return fig

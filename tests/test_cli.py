@@ -1,0 +1,203 @@
+"""The ``backsim`` command line: run, compare, check; files, exit codes, messages."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from backsim.cli import atomic_write, main
+
+CASE = Path(__file__).resolve().parents[1] / "examples" / "servo_hydraulic" / "case.toml"
+
+VARIANT_KEYS = {
+    "energy_in_J", "energy_mech_J", "losses_J", "efficiency", "phases", "peaks",
+    "violations", "build_s", "simulate_s",
+}  # fmt: skip
+
+
+def invoke(*argv: str) -> tuple[int, str, str]:
+    """``main(argv)`` with stdout and stderr captured."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(list(argv))
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def run_out(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int, str]:
+    out = tmp_path_factory.mktemp("run")
+    code, stdout, _ = invoke("run", str(CASE), "--variant", "table2", "--out", str(out))
+    return out, code, stdout
+
+
+@pytest.fixture(scope="module")
+def compare_out(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int, str]:
+    out = tmp_path_factory.mktemp("compare")
+    code, stdout, _ = invoke("compare", str(CASE), "--out", str(out))
+    return out, code, stdout
+
+
+def test_run_writes_summary_series_and_figures(run_out: tuple[Path, int, str]) -> None:
+    out, code, _ = run_out
+    assert code == 0
+    for name in ("timeseries.csv", "timeseries.parquet", "duty_cycle.png", "valve.png"):
+        assert (out / "table2" / name).stat().st_size > 0, name
+    assert (out / "friction.png").stat().st_size > 0
+    assert not (out / "table1").exists()
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert list(summary["variants"]) == ["table2"]
+    t2 = summary["variants"]["table2"]
+    assert VARIANT_KEYS <= set(t2)
+    assert set(t2["losses_J"]) == {
+        "friction",
+        "throttle",
+        "leakage",
+        "tank",
+        "compression",
+        "kinetic",
+    }
+    assert set(t2["phases"]) == {"working", "return"}
+    assert {"energy_in_J", "energy_mech_J", "losses_J"} <= set(t2["phases"]["working"])
+    assert not list(out.rglob("*.tmp")), "temporary files left behind"
+
+
+def test_run_prints_a_summary_table(run_out: tuple[Path, int, str]) -> None:
+    _, _, stdout = run_out
+    for text in (
+        "energy in [J]",
+        "mechanical out [J]",
+        "loss: throttle [J]",
+        "efficiency [%]",
+        "working stroke",
+        "return stroke",
+        "total",
+        "violations (0)",
+    ):
+        assert text in stdout, text
+
+
+def test_time_series_files_agree(run_out: tuple[Path, int, str]) -> None:
+    out, _, _ = run_out
+    csv = pd.read_csv(out / "table2" / "timeseries.csv")
+    table = pq.read_table(out / "table2" / "timeseries.parquet")
+    assert "p_A [Pa]" in csv.columns and "time [s]" in csv.columns
+    assert table.schema.field("p_A").metadata == {b"unit": b"Pa"}
+    assert table.num_rows == len(csv)
+    assert table.column("E_in").to_numpy()[-1] == pytest.approx(csv["E_in [J]"].iloc[-1])
+
+
+def test_compare_prints_variants_side_by_side(compare_out: tuple[Path, int, str]) -> None:
+    out, code, stdout = compare_out
+    assert code == 0
+    assert "== comparison (baseline: table1) ==" in stdout
+    assert "reduction vs table1 [%]" in stdout
+    row = next(line for line in stdout.splitlines() if line.startswith("reduction vs"))
+    assert float(row.split()[-1]) == pytest.approx(38.5, abs=1.0)
+    assert "x_V       upper" in stdout  # the violation, with its window and extreme
+    assert (out / "comparison.png").stat().st_size > 0
+    for v in ("table1", "table2"):
+        assert (out / v / "timeseries.parquet").exists()
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert set(summary["comparison"]["reduction_pct"]) == {"table1", "table2"}
+    for v in summary["variants"].values():
+        assert VARIANT_KEYS <= set(v)
+
+
+def test_check_shows_the_structure_without_simulating(tmp_path: Path) -> None:
+    code, stdout, _ = invoke("check", str(CASE))
+    assert code == 0
+    assert "states of the inverse model" in stdout
+    lines = {line.split()[0]: line.split() for line in stdout.splitlines() if line.strip()}
+    assert lines["x_p"][1:3] == ["5", "6"]  # differentiated 5 times, the filter supplies 6
+    assert lines["F_ext"][1:3] == ["3", "5"]
+    assert "algebraic loops (3)" in stdout
+    assert "x_V" in stdout and "tear variables" in stdout
+
+
+def broken(tmp_path: Path, old: str, new: str) -> Path:
+    text = CASE.read_text(encoding="utf-8")
+    assert old in text
+    path = tmp_path / "broken.toml"
+    path.write_text(text.replace(old, new, 1), encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize("command", ["run", "compare", "check"])
+def test_a_broken_case_exits_2_with_one_paragraph(tmp_path: Path, command: str) -> None:
+    path = broken(tmp_path, 'A_p = "6.08e-4 m^2"', 'A_p = "6.08 bar"')
+    code, _, stderr = invoke(
+        command, str(path), *(["--out", str(tmp_path / "o")] if command != "check" else [])
+    )
+    assert code == 2
+    assert stderr.startswith("backsim: error: ") and stderr.count("\n") == 1
+    assert str(path) in stderr and "variants.table2.A_p" in stderr
+    assert "Traceback" not in stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_missing_case_file_exits_2(tmp_path: Path) -> None:
+    code, _, stderr = invoke("run", str(tmp_path / "nothere.toml"))
+    assert code == 2 and "no such file" in stderr
+
+
+def test_unknown_variant_exits_2(tmp_path: Path) -> None:
+    code, _, stderr = invoke("run", str(CASE), "--variant", "table3", "--out", str(tmp_path))
+    assert code == 2 and "no variant 'table3'" in stderr and "table2" in stderr
+
+
+def test_build_error_exits_2(tmp_path: Path) -> None:
+    """A position reference without its filter cannot be differentiated 5 times."""
+    path = broken(
+        tmp_path,
+        'unit = "m"\nfilter = { kind = "CriticalDamping", order = 5, f_cut = "20 Hz", '
+        "normalized = true }",
+        'unit = "m"',
+    )
+    code, _, stderr = invoke("check", str(path))
+    assert code == 2
+    assert stderr.startswith("backsim: error: ") and "Traceback" not in stderr
+    assert "x_p" in stderr
+
+
+def test_simulation_error_exits_2(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import backsim.studies.evaluate as ev
+    from backsim.simulate.errors import SimulationError
+
+    def fail(*args: Any, **kwargs: Any) -> None:
+        raise SimulationError("variant 'table1': the integrator failed at t = 0.5 s", time=0.5)
+
+    monkeypatch.setattr(ev, "evaluate", fail)
+    code, _, stderr = invoke("compare", str(CASE), "--out", str(tmp_path / "o"))
+    assert code == 2 and "t = 0.5 s" in stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_help_and_usage(tmp_path: Path) -> None:
+    for command in ("run", "compare", "check"):
+        code, stdout, _ = invoke(command, "--help")
+        assert code == 0 and "CASE" in stdout
+    code, _, _ = invoke()
+    assert code == 2
+
+
+def test_atomic_write_leaves_old_file_or_nothing(tmp_path: Path) -> None:
+    target = tmp_path / "a.txt"
+
+    def broken_writer(tmp: Path) -> None:
+        tmp.write_text("half")
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError):
+        atomic_write(target, broken_writer)
+    assert not target.exists() and list(tmp_path.iterdir()) == []
+    atomic_write(target, lambda tmp: tmp.write_text("one"))
+    with pytest.raises(RuntimeError):
+        atomic_write(target, broken_writer)
+    assert target.read_text() == "one" and list(tmp_path.iterdir()) == [target]

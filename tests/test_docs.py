@@ -1,0 +1,39 @@
+"""The code in docs/modeling.md runs as written."""
+
+from __future__ import annotations
+
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "modeling.md"
+
+
+def test_modeling_guide_code_runs():
+    blocks = re.findall(r"```python\n(.*?)```", DOC.read_text(), re.S)
+    assert len(blocks) >= 2
+    scope: dict = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for block in blocks:
+            exec(compile(block, str(DOC), "exec"), scope)  # noqa: S102
+    # The servo example: Table 1 energy near the paper's 7029 J (case tolerance 3 %).
+    assert abs(scope["res"]["E_in"][-1] - 7029) < 0.03 * 7029
+    # The valve of the worked example against paper eq. 2 with hand numbers.
+    bs = scope["bs"]
+    from backsim.library.hydraulics import PressureSource, Tank
+    from backsim.library.signals import Constant
+
+    class Rig(bs.Component):
+        def __init__(self):
+            super().__init__("rig")
+            valve = self.add(scope["Valve"]("valve"))
+            supply, tank = self.add(PressureSource("s", 5e5)), self.add(Tank("t", 1e5))
+            self.connect(supply.port, valve.a)
+            self.connect(valve.b, tank.port)
+
+    res = bs.simulate(bs.Model(Rig()).prescribe("valve.x_V", Constant(0.5)), 0.1, n_points=3)
+    dp = 4e5
+    np.testing.assert_allclose(res["valve.Q"], 1e-6 * 0.5 * dp / (dp**2 + 1e6) ** 0.25)

@@ -18,7 +18,7 @@ def test_modeling_guide_code_runs():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for block in blocks:
-            exec(compile(block, str(DOC), "exec"), scope)  # noqa: S102
+            exec(compile(block, str(DOC), "exec"), scope)
     # The servo example: Table 1 energy near the paper's 7029 J (case tolerance 3 %).
     assert abs(scope["res"]["E_in"][-1] - 7029) < 0.03 * 7029
     # The valve of the worked example against paper eq. 2 with hand numbers.

@@ -14,6 +14,8 @@ temporary file in its folder first and is renamed into place when complete.
 from __future__ import annotations
 
 import argparse
+import importlib
+import importlib.util
 import json
 import math
 import os
@@ -38,6 +40,12 @@ __all__ = ["main"]
 #: Errors that are the user's to fix: reported in one paragraph, exit code 2.
 USER_ERRORS = (CaseError, BuildError, ModelError, SimulationError)
 EXIT_USER_ERROR = 2
+#: Modules with a ``register(subparsers)`` function that adds their commands.
+STUDY_COMMANDS = tuple(
+    name
+    for name in ("backsim.studies.sweep", "backsim.studies.optimize", "backsim.studies.report")
+    if importlib.util.find_spec(name) is not None
+)
 
 
 # -- entry point -----------------------------------------------------------------------
@@ -112,6 +120,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     chk.add_argument("case", type=Path, metavar="CASE", help="the case file (TOML)")
     chk.set_defaults(command=_check)
+    for module in STUDY_COMMANDS:  # sweep, optimize, report: each module registers its own
+        importlib.import_module(module).register(sub)
     return p
 
 

@@ -8,7 +8,19 @@ from pathlib import Path
 
 import numpy as np
 
-DOC = Path(__file__).resolve().parents[1] / "docs" / "modeling.md"
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "modeling.md"
+
+
+def test_readme_code_runs():
+    blocks = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    scope: dict = {}
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), scope)
+    res = scope["res"]
+    # u = y'' + 2y' + y for G = 1/(s+1)^2; at the end y has settled at 1, so u -> 1.
+    assert abs(res["u"][-1] - 1.0) < 1e-3
+    assert abs(res["y"][-1] - 1.0) < 1e-3
 
 
 def test_modeling_guide_code_runs():

@@ -172,7 +172,9 @@ class Simulator:
             if self.info.get("backward") and self.options.check_stability:
                 run.check_zero_dynamics(initial=True)
             run.integrate()
+            run.finish()
         except SimulationError as err:
+            run.finish()
             err.partial = self._result(run, tic, complete=False, message=str(err))
             raise
         return self._result(run, tic, complete=True, message="")
@@ -237,6 +239,7 @@ class _Run:
         self.events: list[tuple[float, str]] = []
         self.warnings: list[str] = []
         self.rescues = 0
+        self.rescue_window: list = []  # [start, end, diagnosis] of loose-tolerance steps
 
     # parameters of the normalized-time integrator ---------------------------------
     def t_seg(self, t: float) -> float:
@@ -292,8 +295,11 @@ class _Run:
                 out[label] = float(np.min(sv))
         return out
 
-    def diagnosis(self) -> str:
-        """The part of the model closest to singular at the present point, in words."""
+    def diagnosis(self, threshold: float = 1e-3) -> str:
+        """The part of the model closest to singular at the present point, in words.
+
+        Reported if its size has fallen below ``threshold`` times its size at the start.
+        """
         try:
             now = self._health()
         except Exception:  # diagnosis must never hide the original error
@@ -306,14 +312,15 @@ class _Run:
                 r = 0.0
             if r < ratio:
                 worst, ratio = label, r
-        if worst is None or ratio > 1e-3:
+        if worst is None or ratio > threshold:
             return ""
         flat = self.c.sorted.model.flat
         off = [m.text for m, on in zip(flat.modes, self.modes) if not on]
-        text = (
-            f" The inverse ceases to exist there: {worst} has become singular "
-            f"(size {now[worst]:.3g}, {self.health0.get(worst, float('nan')):.3g} at the start)."
-        )
+        size = f"size {now[worst]:.3g}, {self.health0.get(worst, float('nan')):.3g} at the start"
+        if ratio <= 1e-3:
+            text = f" The inverse ceases to exist there: {worst} has become singular ({size})."
+        else:
+            text = f" Closest to singular there: {worst} ({size})."
         if off:
             text += f" Switched off at that time: {', '.join(off)}."
         return text
@@ -391,6 +398,11 @@ class _Run:
         zf = np.asarray(sol["zf"]) if self.sim.has_z else np.zeros((0, xf.shape[1]))
         return xf, zf
 
+    def finish(self) -> None:
+        """Close the bookkeeping of a run (pending warnings)."""
+        if self.rescue_window:
+            self._note_rescue()
+
     def _switching(self, t: np.ndarray, xf: np.ndarray, zf: np.ndarray, ts: float) -> np.ndarray:
         """Switching functions (modes x columns) at the output columns of a call."""
         c, n, m = self.c, len(t), self.sim.macro
@@ -452,10 +464,24 @@ class _Run:
             return False
         if self._inconsistent(np.array([self.t + h]), xf, zf, ts)[0]:
             return False
+        if self.rescue_window and abs(self.rescue_window[1] - self.t) < 1e-12:
+            self.rescue_window[1] = self.t + h  # the same stretch goes on
+        else:
+            if self.rescue_window:
+                self._note_rescue()
+            self.rescue_window = [self.t, self.t + h, self.diagnosis(threshold=1.0)]
         self.t, self.x = self.t + h, xf[:, -1]
         self.z = zf[:, -1] if zf.size else self.z
         self.rescues += 1
         return True
+
+    def _note_rescue(self) -> None:
+        a, b, where = self.rescue_window
+        self.warnings.append(
+            f"from t = {a:.6g} s to {b:.6g} s the integrator needed looser tolerances to "
+            f"get past a hard point.{where} Results there are less accurate than asked."
+        )
+        self.rescue_window = []
 
     def _locate_event(self, t_right: float, ts: float) -> None:
         """Find the first mode change in (self.t, t_right]; flip the modes there.

@@ -28,7 +28,7 @@ import numpy as np
 from backsim.compiler.blt import sort_equations
 from backsim.compiler.errors import BuildError
 from backsim.compiler.initialization import initial_conditions
-from backsim.compiler.ir import Node, SortedModel
+from backsim.compiler.ir import IndexOneModel, Node, SortedModel
 from backsim.compiler.symbols import SymbolTable
 
 __all__ = ["CompiledModel", "InitBlock", "generate", "INIT_MODES"]
@@ -178,7 +178,7 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
     outputs = ca.Function(
         "outputs",
         [t, x_all, z_all, p_all],
-        [ca.vertcat(*outs, *known_values(flat, known_syms, known_defs, table))],
+        [ca.vertcat(*outs, *known_defs)],  # unknown nodes, then the known signals
     )
     g_fun = ca.Function(
         "switching", [t, x_all, z_all, p_all], [ca.vertcat(*g_exprs) if g_exprs else ca.SX(0, 1)]
@@ -257,14 +257,9 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
     )
 
 
-def known_values(flat, known_syms, known_defs, table):  # type: ignore[no-untyped-def]
-    """Values of the known nodes (already expressions of t, t_seg and signal states)."""
-    return known_defs
-
-
-def _output_nodes(model) -> list[Node]:  # type: ignore[no-untyped-def]
-    nodes = set(model.states) | set(model.unknowns)
-    return sorted(nodes)
+def _output_nodes(model: IndexOneModel) -> list[Node]:
+    """Every node of the model, in a fixed order (the columns of the results)."""
+    return sorted(set(model.states) | set(model.unknowns))
 
 
 def _start(flat, node: Node) -> float:  # type: ignore[no-untyped-def]
@@ -377,7 +372,7 @@ def _short(expr: ca.SX, limit: int = 80) -> str:
 
 
 def _node_of(table: SymbolTable, name: str) -> Node:
-    node = table._node.get(name)
+    node = table.node_by_name(name)
     assert node is not None
     return node
 

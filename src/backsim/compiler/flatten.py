@@ -173,7 +173,6 @@ def _connection_equations(got: _Collected, system: Component) -> list[Equation]:
         return key
 
     eqs: list[Equation] = []
-    where: dict[tuple[int, str], str] = {}
     for a, b, level in got.connections:
         if isinstance(a, Variable) and isinstance(b, Variable):
             eqs.append(Equation(a.sx, b.sx, f"connect({_sig(a)}, {_sig(b)})"))
@@ -185,7 +184,6 @@ def _connection_equations(got: _Collected, system: Component) -> list[Equation]:
         members[ka], members[kb] = a, b
         ra, rb = find(ka), find(kb)
         parent[ra] = rb
-        where[rb] = level.path_or_name if level is not system else "system"
 
     sets: dict[tuple[int, str], list[tuple[int, str]]] = {}
     for key in members:

@@ -12,6 +12,9 @@ their derivatives that appear are what their sources must supply.
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
+
+import casadi as ca
 
 from backsim.compiler.errors import DerivativeError, StructuralError
 from backsim.compiler.ir import EquationInfo, FlatModel, Node, ReducedModel
@@ -83,7 +86,10 @@ def reduce_index(flat: FlatModel) -> ReducedModel:
                         EquationInfo(res, src.label, src.component, src.base, src.order + 1)
                     )
                     derivative_of.append(-1)
-                    incidence.append(_unknown_nodes(table, res, known))
+                    nodes = _unknown_nodes(table, res, known)
+                    incidence.append(nodes)
+                    for v, k in nodes:  # (already raised for the visited variables)
+                        highest[v] = max(highest[v], k)
                 for v, k in col_v:
                     assign[(v, k + 1)] = derivative_of[assign[(v, k)]]
                 i = derivative_of[i]
@@ -98,15 +104,13 @@ def reduce_index(flat: FlatModel) -> ReducedModel:
 
     known_orders = {k: 0 for k in known}
     for eq in equations:
-        for s_name in (s.name() for s in _symvar(eq.residual)):
-            node = table._node.get(s_name)
+        for s_name in (s.name() for s in ca.symvar(eq.residual)):
+            node = table.node_by_name(s_name)
             if node is not None and node[0] in known:
                 known_orders[node[0]] = max(known_orders[node[0]], node[1])
     # Derivative symbols must exist for every order the simulation evaluates.
     for v, k in known_orders.items():
         table.extend(v, k)
-    from dataclasses import replace
-
     return ReducedModel(
         flat=replace(flat, symbols=table.frozen()),
         equations=tuple(equations),
@@ -145,12 +149,6 @@ def check_derivative_counts(reduced: ReducedModel) -> None:
                 if reduced.known_orders.get(ks.variable, 0) > ks.signal.supplies
             ),
         )
-
-
-def _symvar(expr):  # type: ignore[no-untyped-def]
-    import casadi as ca
-
-    return ca.symvar(expr)
 
 
 def _unknown_nodes(table: SymbolTable, expr, known) -> set[Node]:  # type: ignore[no-untyped-def]

@@ -35,6 +35,10 @@ class SymbolTable:
         """The node of a variable symbol, or None for parameters and time."""
         return self._node.get(sym.name())
 
+    def node_by_name(self, name: str) -> Node | None:
+        """The node of the symbol called ``name`` (``der(x,2)``), or None."""
+        return self._node.get(name)
+
     def symbol(self, node: Node) -> ca.SX:
         v, k = node
         return self.extend(v, k)[k]
@@ -47,7 +51,7 @@ class SymbolTable:
             s = ca.SX.sym(derivative_name(self.names[v], k))
             syms.append(s)
             self._node[s.name()] = (v, k)
-        return tuple(syms[: order + 1]) if order + 1 < len(syms) else tuple(syms)
+        return tuple(syms[: order + 1])
 
     def frozen(self) -> tuple[tuple[ca.SX, ...], ...]:
         return tuple(tuple(s) for s in self.symbols)

@@ -57,9 +57,8 @@ def build(
         jit=jit,
         check_stability=check_stability,
     )
-    sim = Simulator(comp.compiled, options, comp.info())
-    sim.compilation = comp  # type: ignore[attr-defined]
-    sim.build_s = time.perf_counter() - tic  # type: ignore[attr-defined]
+    sim = Simulator(comp, options)
+    sim.build_s = time.perf_counter() - tic
     return sim
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from backsim.compiler.codegen import CompiledModel
+from backsim.compiler import Compilation
 from backsim.compiler.errors import BuildError
 from backsim.simulate.errors import InverseUnstableError, SimulationError
 from backsim.simulate.initialize import initial_point
@@ -60,12 +60,17 @@ class SimulationOptions:
 class Simulator:
     """Runs a compiled model; build it once, run it with many parameter sets."""
 
-    def __init__(self, compiled: CompiledModel, options: SimulationOptions, info: dict):
+    def __init__(self, compilation: Compilation, options: SimulationOptions, build_s: float = 0.0):
         if not options.t_end > options.t_start:
             raise BuildError(f"t_end ({options.t_end}) must be after t_start ({options.t_start})")
+        compiled = compilation.compiled
+        #: What the compiler passes found (``compilation.report()``: states, loops, ...).
+        self.compilation = compilation
         self.compiled = compiled
         self.options = options
-        self.info = info
+        self.info = compilation.info()
+        #: Seconds spent compiling the model and preparing the integrators.
+        self.build_s = build_s
         t0, t1 = options.t_start, options.t_end
         if options.output_step is not None:
             if options.output_step <= 0:
@@ -116,7 +121,7 @@ class Simulator:
         self.step_rescue = ca.integrator("rescue", solver, ndae, 0.0, [1.0], loose)
         self.outputs_m = compiled.outputs.map(m)
         self.switching_m = compiled.switching.map(m)
-        self._aliases = info.get("aliases", ())
+        self._aliases = self.info.get("aliases", ())
         # Sources do not depend on parameters: their initial states are computed once.
         flat = compiled.sorted.model.flat
         parts = [np.asarray(k.signal.initial_state(t0), dtype=float) for k in flat.known]
@@ -261,8 +266,7 @@ class _Run:
         for _ in range(20):  # event iteration: modes consistent with the initial point
             g = np.asarray(c.init_switching(w, self.p_all(ts), t0, self.xs0)).ravel()
             new = (g >= 0).astype(float)
-            if self.columns or not np.array_equal(new, self.modes) or _ == 0:
-                self.modes = new
+            self.modes = new
             w = initial_point(c, self.p_all(ts), t0, self.xs0, x_start, w, ts)
             g = np.asarray(c.init_switching(w, self.p_all(ts), t0, self.xs0)).ravel()
             if np.array_equal((g >= 0).astype(float), self.modes):

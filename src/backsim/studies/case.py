@@ -612,6 +612,7 @@ _TOP = (
     "report",
     "figures",
     "simulation",
+    "study",  # [study.*] tables: read by the study modules (sweep, ...), ignored here
 )
 _TOP_REQUIRED = ("model", "parameters", "duty_cycle", "report", "simulation")
 

@@ -220,8 +220,8 @@ def evaluate(case: Case, variants: Sequence[str] | None = None) -> Study:
     default: all, in the order of the case file)."""
     chosen = case.variants if variants is None else tuple(case.variant(n) for n in variants)
     sim = build_simulator(case)
-    build_s = float(sim.build_s)  # type: ignore[attr-defined]
-    structure = sim.compilation.report()  # type: ignore[attr-defined]
+    build_s = float(sim.build_s)
+    structure = sim.compilation.report()
     aliases = Aliases.of_flat(sim.compiled.sorted.model.flat)
     runs = []
     for variant in chosen:

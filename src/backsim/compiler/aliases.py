@@ -94,7 +94,7 @@ def eliminate_aliases(flat: FlatModel) -> FlatModel:
         aliases.append(Alias(flat.variables[v].name, new_index[r], s, flat.variables[v]))
         infos[r] = _merge(infos[r], flat.variables[v], s)
 
-    equations = []
+    equations: list[EquationInfo] = []
     for eq in kept_equations:
         res = ca.substitute([eq.residual], old, new)[0] if old else eq.residual
         res = ca.simplify(res)

@@ -132,12 +132,12 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
     health_exprs, health_labels = [], []
     safe = set(table.parameters)
     for b in sorted_model.blocks:
-        for i, n, _ in b.solved:
-            coef = ca.jacobian(model.equations[i].residual, table.symbol(n))
+        for i, node, _ in b.solved:
+            coef = ca.jacobian(model.equations[i].residual, table.symbol(node))
             if any(sym.name() not in safe for sym in ca.symvar(coef)):
                 health_exprs.append(coef)
                 health_labels.append(
-                    f"solving {flat.node_name(n)} from [{model.equations[i].description}] "
+                    f"solving {flat.node_name(node)} from [{model.equations[i].description}] "
                     f"(coefficient {_short(coef)})"
                 )
     ex = ode_syms + residuals + out_syms + switching + health_exprs

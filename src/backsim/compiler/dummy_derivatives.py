@@ -51,9 +51,9 @@ def evaluation_point(reduced: ReducedModel, t0: float = 0.0) -> dict[str, float]
                 values[syms[k].name()] = float(f(t0, t0 + 1e-9, x0))
     _pin(reduced, values)
     for mode in flat.modes:
-        syms = ca.symvar(mode.switching)
-        g = ca.Function("switching", [ca.vertcat(*syms)], [mode.switching]) if syms else None
-        value = float(g([values.get(s.name(), 0.0) for s in syms])) if g else 0.0
+        args = ca.symvar(mode.switching)
+        g = ca.Function("switching", [ca.vertcat(*args)], [mode.switching]) if args else None
+        value = float(g([values.get(s.name(), 0.0) for s in args])) if g else 0.0
         values[mode.symbol.name()] = 1.0 if value >= 0 else 0.0
     return values
 

@@ -200,7 +200,7 @@ def _connection_equations(got: _Collected, system: Component) -> list[Equation]:
                     (members[k]._variables[name].sx * (1.0 if k[1] == "inside" else -1.0))
                     for k in keys
                 )
-                eqs.append(Equation(total, ca.SX(0), label))
+                eqs.append(Equation(ca.SX(total), ca.SX(0), label))
             else:
                 raise ModelError(
                     f"connector {first.path_or_name}: variable {name!r} is neither potential "

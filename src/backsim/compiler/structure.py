@@ -112,10 +112,10 @@ def check_structure(flat: FlatModel) -> FlatModel:
             f"(known signals: {known}), or prescribe one output less."
         )
     if under_v:
-        vs = sorted(under_v)
+        under = sorted(under_v)
         lines.append(
-            f"Under-determined: these {len(vs)} unknowns are fixed by only "
-            f"{len(under_e)} equations: {', '.join(names[j] for j in vs)}"
+            f"Under-determined: these {len(under)} unknowns are fixed by only "
+            f"{len(under_e)} equations: {', '.join(names[j] for j in under)}"
         )
         lines += [f"  - {flat.equations[i].description}" for i in sorted(under_e)]
         lines.append(

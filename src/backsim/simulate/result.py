@@ -20,7 +20,8 @@ class Result(Mapping[str, np.ndarray]):
     """
 
     time: np.ndarray
-    values: dict[str, np.ndarray]
+    #: Name -> array over ``time`` (use ``result[name]``).
+    series: dict[str, np.ndarray]
     units: dict[str, str] = field(default_factory=dict)
     states: tuple[str, ...] = ()
     prescribed: tuple[str, ...] = ()
@@ -35,26 +36,26 @@ class Result(Mapping[str, np.ndarray]):
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:
-            return self.values[name]
+            return self.series[name]
         except KeyError:
             import difflib
 
-            close = difflib.get_close_matches(name, list(self.values), n=3)
+            close = difflib.get_close_matches(name, list(self.series), n=3)
             hint = f"; did you mean {', '.join(close)}?" if close else ""
             raise KeyError(f"no variable {name!r} in the result{hint}") from None
 
     def __iter__(self) -> Iterator[str]:
-        return iter(self.values)
+        return iter(self.series)
 
     def __len__(self) -> int:
-        return len(self.values)
+        return len(self.series)
 
     @property
     def table(self):  # type: ignore[no-untyped-def]
         """All variables as a :class:`pandas.DataFrame` indexed by time [s]."""
         import pandas as pd
 
-        df = pd.DataFrame(self.values, index=pd.Index(self.time, name="time"))
+        df = pd.DataFrame(self.series, index=pd.Index(self.time, name="time"))
         return df
 
     def at(self, name: str, t: float) -> float:

@@ -199,7 +199,7 @@ class Simulator:
                 values.setdefault(name, sign * values[target])
         return Result(
             time=tvec,
-            values=values,
+            series=values,
             units=self.info.get("units", {}),
             states=c.state_names,
             prescribed=tuple(self.info.get("prescribed", ())),
@@ -635,7 +635,7 @@ class _Run:
 def _merge_close(times: np.ndarray, keep: np.ndarray) -> np.ndarray:
     """Sorted unique times, dropping grid points within 1e-9 s of a segment edge."""
     times = np.unique(times)
-    out = []
+    out: list[float] = []
     for t in times:
         near_edge = np.min(np.abs(keep - t)) < 1e-9
         if near_edge and not np.any(np.abs(keep - t) == 0):

@@ -212,16 +212,22 @@ def canonical_kind(kind: str) -> str:
     raise ValueError(f"kind must be one of {', '.join(map(repr, KINDS))}; got {kind!r}")
 
 
-def _check_order(order: object) -> int:
-    if isinstance(order, bool):
-        raise ValueError(f"order must be an integer >= 1; got {order!r}")
+def check_integer(name: str, value: object, minimum: int) -> int:
+    """``value`` as an int >= ``minimum``, or a ValueError naming ``name``."""
+    expected = f"{name} must be an integer >= {minimum}"
+    if isinstance(value, bool):
+        raise ValueError(f"{expected}; got {value!r}")
     try:
-        n = operator.index(order)  # type: ignore[arg-type]
+        n = operator.index(value)  # type: ignore[arg-type]
     except TypeError:
-        raise ValueError(f"order must be an integer >= 1; got {order!r}") from None
-    if n < 1:
-        raise ValueError(f"order must be an integer >= 1; got {n}")
+        raise ValueError(f"{expected}; got {value!r}") from None
+    if n < minimum:
+        raise ValueError(f"{expected}; got {n}")
     return n
+
+
+def _check_order(order: object) -> int:
+    return check_integer("order", order, 1)
 
 
 def _check_real(name: str, value: object, *, positive: bool = False) -> float:

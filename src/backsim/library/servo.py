@@ -17,9 +17,9 @@ import math
 
 from backsim.model.component import Component
 from backsim.model.functions import atan, exp, max, reg_root
-from backsim.model.variables import der
+from backsim.model.variables import Parameter, der
 
-__all__ = ["FlatServoDrive", "TABLE_1", "TABLE_2", "COMMON"]
+__all__ = ["FlatServoDrive", "TABLE_1", "TABLE_2", "COMMON", "UNITS", "declare_parameters"]
 
 #: Table 1 (original design), SI units.
 TABLE_1 = {"A_p": 7.6e-4, "alpha": 1.0, "c_V": 8.9e-8, "omega_V": 628.0}
@@ -45,7 +45,8 @@ COMMON = {
     "dp_small": 1e3,
 }
 
-_UNITS = {
+#: Units of the parameters (pint notation).
+UNITS = {
     "A_p": "m^2",
     "alpha": "1",
     "c_V": "m^3/(s*Pa^0.5)",
@@ -69,6 +70,22 @@ _UNITS = {
 }
 
 
+def declare_parameters(
+    component: Component, overrides: dict[str, float]
+) -> tuple[dict[str, float], dict[str, Parameter]]:
+    """Declare the drive's parameters (Table 1 and the common values, then ``overrides``)
+    on ``component``; returns their values and the Parameter objects by name."""
+    values = {**COMMON, **TABLE_1}
+    unknown = set(overrides) - set(values)
+    if unknown:
+        raise ValueError(
+            f"{type(component).__name__}: unknown parameters {sorted(unknown)}; "
+            f"known: {sorted(values)}"
+        )
+    values.update(overrides)
+    return values, {k: component.parameter(k, v, unit=UNITS[k]) for k, v in values.items()}
+
+
 def bulk_modulus(p, E_max):  # type: ignore[no-untyped-def]
     """Effective bulk modulus E'(p) = E_max*(1 - exp(-0.4 - 2e-7*p)) [Pa] (paper eq. 21)."""
     return E_max * (1 - exp(-0.4 - 2e-7 * p))
@@ -84,14 +101,7 @@ class FlatServoDrive(Component):
 
     def __init__(self, name: str = "HSS", **parameters: float):
         super().__init__(name, "servo-hydraulic drive, paper eqs. 12-24")
-        values = {**COMMON, **TABLE_1}
-        unknown = set(parameters) - set(values)
-        if unknown:
-            raise ValueError(
-                f"FlatServoDrive: unknown parameters {sorted(unknown)}; known: {sorted(values)}"
-            )
-        values.update(parameters)
-        P = {k: self.parameter(k, v, unit=_UNITS[k]) for k, v in values.items()}
+        values, P = declare_parameters(self, parameters)
         A_p, alpha, c_V, omega, D = P["A_p"], P["alpha"], P["c_V"], P["omega_V"], P["D_V"]
         p_S, p_T, x_o, dps = P["p_S"], P["p_T"], P["x_o"], P["dp_small"]
         p_mid = 0.5 * (values["p_S"] + values["p_T"])

@@ -36,7 +36,7 @@ from __future__ import annotations
 from backsim.library.energy import EnergyMeter
 from backsim.library.hydraulics import DifferentialCylinder, PressureSource, ServoValve, Tank
 from backsim.library.mechanics import LoadForce, Mass, StribeckFriction
-from backsim.library.servo import _UNITS, COMMON, TABLE_1
+from backsim.library.servo import declare_parameters
 from backsim.model.component import Component
 from backsim.model.variables import Variable
 
@@ -70,14 +70,7 @@ class ServoDrive(Component):
 
     def __init__(self, name: str = "HSS", **parameters: float):
         super().__init__(name, "servo-hydraulic drive composed of components")
-        values = {**COMMON, **TABLE_1}
-        unknown = set(parameters) - set(values)
-        if unknown:
-            raise ValueError(
-                f"ServoDrive: unknown parameters {sorted(unknown)}; known: {sorted(values)}"
-            )
-        values.update(parameters)
-        P = {k: self.parameter(k, v, unit=_UNITS[k]) for k, v in values.items()}
+        values, P = declare_parameters(self, parameters)
         p_mid = 0.5 * (values["p_S"] + values["p_T"])
 
         # components --------------------------------------------------------------------

@@ -32,7 +32,6 @@ import csv
 import functools
 import itertools
 import math
-import operator
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -42,7 +41,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from backsim.library.filters import HALF_POWER, LowPassDesign, SecondOrderSection, design_lowpass
+from backsim.library.filters import (
+    HALF_POWER,
+    LowPassDesign,
+    SecondOrderSection,
+    check_integer,
+    design_lowpass,
+)
 from backsim.model.signal import Signal, segment_time
 
 __all__ = [
@@ -87,15 +92,7 @@ def _signal(name: str, value: object) -> Signal:
 
 
 def _order_k(k: object) -> int:
-    if isinstance(k, bool):
-        raise ValueError(f"k (derivative order) must be an integer >= 0; got {k!r}")
-    try:
-        n = operator.index(k)  # type: ignore[arg-type]
-    except TypeError:
-        raise ValueError(f"k (derivative order) must be an integer >= 0; got {k!r}") from None
-    if n < 0:
-        raise ValueError(f"k (derivative order) must be an integer >= 0; got {n}")
-    return n
+    return check_integer("k (derivative order)", k, 0)
 
 
 def _sx(v: Any) -> ca.SX:

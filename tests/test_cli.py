@@ -201,3 +201,24 @@ def test_atomic_write_leaves_old_file_or_nothing(tmp_path: Path) -> None:
     with pytest.raises(RuntimeError):
         atomic_write(target, broken_writer)
     assert target.read_text() == "one" and list(tmp_path.iterdir()) == [target]
+
+
+def test_a_run_that_fails_keeps_its_results_up_to_the_failure(tmp_path: Path) -> None:
+    # An overlapped valve (x_o = +1 %) with a steady 5 kN load: when the piston reverses,
+    # the spool must cross its dead band, where no opening gives the required flow.
+    path = broken(tmp_path, 'x_o = "-1 %"', 'x_o = "1 %"')
+    text = path.read_text(encoding="utf-8").replace(
+        'steps = [[0.1, "10 kN"], [1.1, "0 kN"]]', 'value = "5 kN"'
+    )
+    path.write_text(text, encoding="utf-8")
+    out = tmp_path / "o"
+    code, _, stderr = invoke("run", str(path), "--out", str(out))
+    assert code == 2, stderr
+    assert "ceases to exist" in stderr and "x_V" in stderr
+    partial = out / "table1" / "partial_timeseries.csv"
+    assert str(partial) in " ".join(stderr.split())
+    import pandas as pd
+
+    frame = pd.read_csv(partial)
+    assert 1.1 < frame["time [s]"].iloc[-1] < 1.2
+    assert frame.notna().all().all()

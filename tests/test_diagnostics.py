@@ -94,7 +94,6 @@ def test_non_minimum_phase_plant_is_refused_with_its_eigenvalue():
 
 def test_overlapped_valve_crossing_its_dead_band():
     drive = FlatServoDrive(x_o=0.01)  # 1 % overlap: no flow while |x_V| < 0.01
-    drive.x_V.start = 0.02  # start guess outside the dead band (a load keeps it open)
     ref = Filter(
         PiecewiseLinear([0, 0.1, 1.1, 1.2, 1.4875, 1.6], [0, 0, 0.23, 0.23, 0, 0]), 5, 20.0
     )

@@ -144,7 +144,7 @@ def _run(args: argparse.Namespace) -> int:
 
     case = load_case(args.case)
     variant = case.variant(args.variant) if args.variant else case.baseline
-    with _notes():
+    with _notes(), _keep_partial(args.out):
         study = evaluate(case, [variant.name])
     out = sys.stdout
     _print_header(study, out)
@@ -158,7 +158,7 @@ def _compare(args: argparse.Namespace) -> int:
     from backsim.studies.evaluate import evaluate
 
     case = load_case(args.case)
-    with _notes():
+    with _notes(), _keep_partial(args.out):
         study = evaluate(case)
     out = sys.stdout
     _print_header(study, out)
@@ -435,8 +435,29 @@ def _unit_of(name: str, units: dict[str, str]) -> str:
     return f"1/{per}" if base in ("1", "") else f"{base}/{per}"
 
 
+@contextmanager
+def _keep_partial(root: Path) -> Iterator[None]:
+    """On a failed simulation, write the results up to the failure before reporting it."""
+    try:
+        yield
+    except SimulationError as err:
+        partial = err.partial
+        name = getattr(err, "variant", "run")
+        if partial is not None and len(partial.time):
+            path = _write_result_csv(partial, root / name / "partial_timeseries.csv")
+            raise SimulationError(
+                f"{err} The results up to t = {partial.time[-1]:.6g} s are in {path}.",
+                time=err.time,
+                partial=partial,
+            ) from err
+        raise
+
+
 def _series(run: VariantRun) -> tuple[list[str], list[str], list[Any]]:
-    res = run.result
+    return _result_series(run.result)
+
+
+def _result_series(res: Any) -> tuple[list[str], list[str], list[Any]]:
     names = ["time", *res.keys()]
     units = ["s", *(_unit_of(n, res.units) for n in res.keys())]
     columns = [res.time, *(res[n] for n in res.keys())]
@@ -444,9 +465,13 @@ def _series(run: VariantRun) -> tuple[list[str], list[str], list[Any]]:
 
 
 def _write_csv(run: VariantRun, path: Path) -> Path:
+    return _write_result_csv(run.result, path)
+
+
+def _write_result_csv(result: Any, path: Path) -> Path:
     import pandas as pd
 
-    names, units, columns = _series(run)
+    names, units, columns = _result_series(result)
     header = [f"{n} [{u}]" if u else n for n, u in zip(names, units, strict=True)]
     frame = pd.DataFrame(dict(zip(header, columns, strict=True)))
     return atomic_write(path, lambda tmp: frame.to_csv(tmp, index=False, float_format="%.10g"))

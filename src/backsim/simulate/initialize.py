@@ -37,7 +37,16 @@ def initial_point(
     for block in compiled.init_blocks if blocks is None else blocks:
         if not block.tears:
             _, _, vals = block.function(np.zeros(0), w, p_all, t0, xs0, x_start)
-            w[list(block.targets)] = np.asarray(vals).ravel()
+            vals = np.asarray(vals).ravel()
+            if not np.all(np.isfinite(vals)):
+                bad = [n for n, v in zip(block.names, vals) if not np.isfinite(v)]
+                raise InitializationError(
+                    f"initialization failed at t = {t0:g} s: {', '.join(bad)} cannot be "
+                    "computed (division by zero or a function outside its domain) from:\n"
+                    + "\n".join(f"  - {d}" for d in block.description),
+                    time=t0,
+                )
+            w[list(block.targets)] = vals
             continue
         idx = list(block.tears)
         z = w[idx].copy()

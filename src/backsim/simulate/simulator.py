@@ -15,6 +15,7 @@ A run with other parameter values reuses everything: no symbolic work, no compil
 
 from __future__ import annotations
 
+import itertools
 import time as _time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -24,7 +25,7 @@ import numpy as np
 
 from backsim.compiler import Compilation
 from backsim.compiler.errors import BuildError
-from backsim.simulate.errors import InverseUnstableError, SimulationError
+from backsim.simulate.errors import InitializationError, InverseUnstableError, SimulationError
 from backsim.simulate.initialize import initial_point
 from backsim.simulate.result import Result
 
@@ -262,17 +263,7 @@ class _Run:
         t0 = sim.options.t_start
         self.xs0 = sim.signal_x0
         ts = self.t_seg(t0)
-        w = c.init_guess.copy()
-        for _ in range(20):  # event iteration: modes consistent with the initial point
-            g = np.asarray(c.init_switching(w, self.p_all(ts), t0, self.xs0)).ravel()
-            new = (g >= 0).astype(float)
-            self.modes = new
-            w = initial_point(c, self.p_all(ts), t0, self.xs0, x_start, w, ts)
-            g = np.asarray(c.init_switching(w, self.p_all(ts), t0, self.xs0)).ravel()
-            if np.array_equal((g >= 0).astype(float), self.modes):
-                break
-        else:
-            raise SimulationError("initialization: the modes of the switches do not settle")
+        w = self._consistent_start(x_start, t0, ts)
         x = np.concatenate([w[list(c.init_state_pos)], self.xs0])
         if x.size == 0:
             x = np.zeros(1)
@@ -281,6 +272,51 @@ class _Run:
         self.t = t0
         self._record(np.array([t0]), self.x[:, None], self.z[:, None])
         self.health0 = self._health()
+
+    def _consistent_start(self, x_start: np.ndarray, t0: float, ts: float) -> np.ndarray:
+        """Initial point and modes that agree (event iteration at the start).
+
+        The modes follow the switching functions of the last solution; if that cycles or
+        a mode set has no solution, the other mode sets are tried, nearest first.
+        """
+        c = self.c
+        guess = c.init_guess.copy()
+
+        def modes_at(w: np.ndarray) -> tuple[float, ...]:
+            g = np.asarray(c.init_switching(w, self.p_all(ts), t0, self.xs0)).ravel()
+            return tuple((g >= 0).astype(float))
+
+        current = modes_at(guess)
+        tried: set[tuple[float, ...]] = set()
+        failure: Exception | None = None
+        n = len(current)
+        for _ in range(20 + (2**n if n <= 6 else 0)):
+            tried.add(current)
+            self.modes = np.array(current)
+            try:
+                w = initial_point(c, self.p_all(ts), t0, self.xs0, x_start, guess, ts)
+            except InitializationError as err:
+                failure, nxt = err, None
+            else:
+                nxt = modes_at(w)
+                if nxt == current:
+                    return w
+            if nxt is not None and nxt not in tried:
+                current = nxt
+                continue
+            others = [m for m in itertools.product((0.0, 1.0), repeat=n) if m not in tried]
+            if n > 6 or not others:
+                break
+            current = min(others, key=lambda m: sum(a != b for a, b in zip(m, current)))
+        flat = c.sorted.model.flat
+        raise InitializationError(
+            "no consistent initial point: for every setting of the switches "
+            f"({', '.join(m.text for m in flat.modes)}) either the initial problem has no "
+            "solution or its solution contradicts the setting. Give start values on the "
+            "intended side of each switch (for an overlapped valve: an opening outside its "
+            "dead band)." + (f" Last failure: {failure}" if failure else ""),
+            time=t0,
+        )
 
     # diagnostics ---------------------------------------------------------------------
     def _health(self) -> dict[str, float]:

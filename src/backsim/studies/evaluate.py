@@ -228,11 +228,13 @@ def evaluate(case: Case, variants: Sequence[str] | None = None) -> Study:
         try:
             result = sim.run(dict(variant.parameters))
         except SimulationError as err:
-            raise SimulationError(
+            failed = SimulationError(
                 f"variant {variant.name!r} ({variant.label}): {err}",
                 time=err.time,
                 partial=err.partial,
-            ) from err
+            )
+            failed.variant = variant.name  # type: ignore[attr-defined]
+            raise failed from err
         runs.append(analyse(case, variant, result, build_s, aliases))
     return Study(case, tuple(runs), build_s, MappingProxyType(structure), aliases)
 

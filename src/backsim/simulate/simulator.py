@@ -15,10 +15,13 @@ A run with other parameter values reuses everything: no symbolic work, no compil
 
 from __future__ import annotations
 
+import contextlib
 import itertools
+import tempfile
 import time as _time
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -103,8 +106,17 @@ class Simulator:
         }
         if options.max_step is not None:
             opts["max_step_size"] = options.max_step
+        folder = Path(tempfile.gettempdir()) / "backsim-jit"
         if options.jit:
-            opts.update(jit=True, compiler="shell", jit_options={"flags": ["-O1"]})
+            # Generated sources and libraries go to a temporary folder, not the cwd.
+            folder.mkdir(exist_ok=True)
+            opts.update(
+                jit=True,
+                compiler="shell",
+                jit_cleanup=True,
+                jit_name="backsim_dae",
+                jit_options={"flags": ["-O1"], "directory": str(folder), "cleanup": True},
+            )
         if solver == "cvodes":
             opts["linear_multistep_method"] = "bdf"
         else:
@@ -113,13 +125,15 @@ class Simulator:
         m = max(1, int(options.macro_points))
         self.macro = m
         taus = [(j + 1) / m for j in range(m)]
-        self.step_m = ca.integrator("macro", solver, ndae, 0.0, taus, opts)
-        self.step_1 = ca.integrator("single", solver, ndae, 0.0, [1.0], opts)
-        # For a few microseconds after a hard jump, when the strict corrector cannot start.
-        loose = dict(
-            opts, reltol=max(100 * options.rtol, 1e-6), abstol=max(1e3 * options.atol, 1e-7)
-        )
-        self.step_rescue = ca.integrator("rescue", solver, ndae, 0.0, [1.0], loose)
+        # CasADi writes the generated C sources to the working folder: build elsewhere.
+        with contextlib.chdir(folder) if options.jit else contextlib.nullcontext():
+            self.step_m = ca.integrator("macro", solver, ndae, 0.0, taus, opts)
+            self.step_1 = ca.integrator("single", solver, ndae, 0.0, [1.0], opts)
+            # For a few microseconds after a hard jump, when the strict corrector cannot start.
+            loose = dict(
+                opts, reltol=max(100 * options.rtol, 1e-6), abstol=max(1e3 * options.atol, 1e-7)
+            )
+            self.step_rescue = ca.integrator("rescue", solver, ndae, 0.0, [1.0], loose)
         self.outputs_m = compiled.outputs.map(m)
         self.switching_m = compiled.switching.map(m)
         self._aliases = self.info.get("aliases", ())

@@ -22,6 +22,7 @@ from backsim.model.functions import (
     atan,
     atan2,
     cos,
+    cosh,
     exp,
     if_else,
     log,
@@ -30,8 +31,10 @@ from backsim.model.functions import (
     reg_root,
     sign,
     sin,
+    sinh,
     smooth_sign,
     sqrt,
+    tan,
     tanh,
 )
 from backsim.simulate import Result, SimulationError, Simulator, build, simulate
@@ -55,6 +58,7 @@ __all__ = [
     "atan2",
     "build",
     "cos",
+    "cosh",
     "der",
     "exp",
     "if_else",
@@ -65,8 +69,10 @@ __all__ = [
     "sign",
     "simulate",
     "sin",
+    "sinh",
     "smooth_sign",
     "sqrt",
+    "tan",
     "tanh",
     "time",
 ]

@@ -121,7 +121,9 @@ def _parser() -> argparse.ArgumentParser:
     chk.add_argument("case", type=Path, metavar="CASE", help="the case file (TOML)")
     chk.set_defaults(command=_check)
     for module in STUDY_COMMANDS:  # sweep, optimize, report: each module registers its own
-        importlib.import_module(module).register(sub)
+        register = getattr(importlib.import_module(module), "register", None)
+        if register is not None:  # a module being written may not have it yet
+            register(sub)
     return p
 
 

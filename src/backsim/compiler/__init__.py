@@ -67,14 +67,15 @@ class Compilation:
         units.update({al.name: al.info.unit for al in flat.aliases})
         prescribed = [flat.variables[k.variable].name for k in flat.known]
         known = flat.known_index
-        outputs = [
-            flat.variables[k.variable].name
-            for k in flat.known
-            if flat.variables[k.variable].causality != "input"
-            and not any(
-                a.variable == k.variable and a.info.causality == "input" for a in flat.aliases
-            )
-        ]
+        outputs = []
+        for k in flat.known:
+            # Every name of the known variable, without the source block's own output.
+            names = [flat.variables[k.variable]] + [
+                a.info for a in flat.aliases if a.variable == k.variable
+            ]
+            driven = [v for v in names if k.origin == "prescribed" or v.component != k.origin]
+            if any(v.causality != "input" for v in driven):
+                outputs.append(next(v.name for v in driven if v.causality != "input"))
         freed = [
             v.name
             for i, v in enumerate(flat.variables)

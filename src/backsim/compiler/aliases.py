@@ -156,12 +156,25 @@ def _keep_first(v: int, w: int, flat: FlatModel, known: dict[int, KnownSignal]) 
 
 
 def _merge(kept: VariableInfo, alias: VariableInfo, s: float) -> VariableInfo:
-    """Carry start/fixed information of an alias over to the kept variable."""
+    """Carry what the user said about an alias over to the kept variable (``kept = alias/s``):
+    a fixed or non-zero start value, a state preference, the larger nominal value.
+    Limits stay with each name (they are checked on every name in the results)."""
+    merged = replace(kept, nominal=max(kept.nominal, alias.nominal))
+    if alias.state_select != "default" and kept.state_select == "default":
+        merged = replace(merged, state_select=alias.state_select)
+    start = alias.start / s
+    if alias.fixed and kept.fixed and abs(start - kept.start) > 1e-12 * max(1.0, abs(start)):
+        raise StructuralError(
+            f"{kept.name} and {alias.name} are the same variable (connected or equated), but "
+            f"both are fixed at different start values ({kept.start:g} and {start:g}); "
+            "fix only one of them",
+            variables=(kept.name, alias.name),
+        )
     if alias.fixed and not kept.fixed:
-        return replace(kept, fixed=True, start=alias.start / s)
+        return replace(merged, fixed=True, start=start)
     if kept.start == 0.0 and alias.start != 0.0 and not kept.fixed:
-        return replace(kept, start=alias.start / s)
-    return kept
+        return replace(merged, start=start)
+    return merged
 
 
 def _reindex_aliases(aliases, find, new_index):  # type: ignore[no-untyped-def]

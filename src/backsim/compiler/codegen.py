@@ -63,6 +63,7 @@ class CompiledModel:
     parameter_names: tuple[str, ...]
     parameter_values: np.ndarray
     state_start: np.ndarray
+    state_uses_start: tuple[bool, ...]  # whether a state's start value is an initial condition
     n_model_states: int
     signal_states: tuple[tuple[int, int], ...]  # (offset, n) per known signal
     init_blocks: tuple[InitBlock, ...]
@@ -74,7 +75,6 @@ class CompiledModel:
     init_mode: str
     init_guess: np.ndarray  # start values of all init nodes
     breakpoints: tuple[float, ...]
-    selection_check: ca.Function | None  # (t, x, z, p) -> smallest pivot per level
     switching: ca.Function  # (t, x, z, p) -> switching functions of the modes
     init_switching: ca.Function  # (w, p, t, xs) -> switching functions at the start
     n_parameters: int
@@ -235,6 +235,9 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
         parameter_names=tuple(pi.name for pi in flat.parameters),
         parameter_values=np.array([pi.value for pi in flat.parameters], dtype=float),
         state_start=np.array([_start(flat, n) for n in states], dtype=float),
+        state_uses_start=tuple(
+            init == "start" or (k == 0 and flat.variables[v].fixed) for v, k in states
+        ),
         n_model_states=len(states),
         signal_states=tuple(signal_states),
         init_blocks=init_blocks,
@@ -246,7 +249,6 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
         init_mode=init,
         init_guess=np.array([_start(flat, _node_of(table, n)) for n in init_nodes]),
         breakpoints=tuple(breaks),
-        selection_check=None,
         switching=g_fun,
         init_switching=init_g,
         n_parameters=len(flat.parameters),

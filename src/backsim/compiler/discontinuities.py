@@ -42,7 +42,7 @@ def lock_modes(flat: FlatModel) -> FlatModel:
         text = _readable(text)
         key = f"{kind}:{g}"
         if key not in by_key:
-            sym = ca.SX.sym(f"mode{len(modes)}")
+            sym = ca.SX.sym(f"__mode{len(modes)}")  # '__' names are reserved
             modes.append(Mode(sym, g, kind, text, where))
             by_key[key] = sym
         return by_key[key]

@@ -10,8 +10,10 @@ algebraic unknowns). The states are the remaining nodes whose derivative is pres
 not a dummy. All equations, original and differentiated, are kept.
 
 The choice uses the Jacobian at the start values (column-pivoted QR, columns scaled by
-the variables' nominal values). It is valid only where that submatrix stays
-non-singular; the simulator checks it along the trajectory.
+the variables' nominal values). It is static: valid only where that submatrix stays
+non-singular. The simulator watches the solves this choice leads to (the coefficients
+of explicit solves and the Jacobians of the torn loops) and names the one that becomes
+singular when a run fails or needs looser tolerances; it does not switch states.
 """
 
 from __future__ import annotations

@@ -80,7 +80,7 @@ class Variable(Expr):
         kind: str = "plain",
         description: str = "",
     ):
-        _check_name(name)
+        _check_quantity_name(name)
         if kind not in VARIABLE_KINDS:
             raise ValueError(f"variable {name!r}: kind must be one of {VARIABLE_KINDS}")
         if state_select not in ("default", "prefer", "avoid"):
@@ -138,7 +138,7 @@ class Parameter(Expr):
     __slots__ = ("description", "name", "owner", "unit", "value")
 
     def __init__(self, name: str, value: float, *, unit: str = "", description: str = ""):
-        _check_name(name)
+        _check_quantity_name(name)
         try:
             value = float(value)
         except (TypeError, ValueError):
@@ -180,3 +180,11 @@ def _default_nominal(start: float) -> float:
 def _check_name(name: str) -> None:
     if not isinstance(name, str) or not name.isidentifier():
         raise ValueError(f"{name!r} is not a valid name: use letters, digits and underscores")
+    if name.startswith("__"):
+        raise ValueError(f"{name!r}: names starting with '__' are reserved for the compiler")
+
+
+def _check_quantity_name(name: str) -> None:
+    _check_name(name)
+    if name == "time":
+        raise ValueError("'time' is reserved for simulation time (backsim.time): rename it")

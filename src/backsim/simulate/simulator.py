@@ -54,6 +54,9 @@ class SimulationOptions:
     max_num_steps: int = 100_000
     max_step: float | None = None
     macro_points: int = 25
+    #: Largest gap [s] between checks of the switching functions (default: 1/400 of the
+    #: interval); output points are always checked.
+    event_step: float | None = None
     event_tol: float = 1e-9
     max_events: int = 10_000
     check_stability: bool = True
@@ -86,6 +89,18 @@ class Simulator:
             grid = np.linspace(t0, t1, options.n_points)
         self.edges = np.array([t0] + [b for b in compiled.breakpoints if t0 < b < t1] + [t1])
         self.time = _merge_close(np.concatenate([grid, self.edges]), self.edges)
+        # Switches are checked on a grid at least this fine, also between output points.
+        check = options.event_step or (t1 - t0) / 400
+        if not compiled.sorted.model.flat.modes:
+            check = np.inf  # nothing switches: integrate from output point to output point
+        gaps = np.diff(self.time)
+        extra = [
+            a + (b - a) * np.arange(1, k) / k
+            for a, b, k in zip(self.time[:-1], self.time[1:], np.ceil(gaps / check).astype(int))
+            if k > 1
+        ]
+        self.grid = np.unique(np.concatenate([self.time, *extra])) if extra else self.time
+        self.is_output = np.isin(self.grid, self.time)
 
         dae = compiled.dae
         self.has_z = dae["z"].numel() > 0
@@ -135,12 +150,45 @@ class Simulator:
             )
             self.step_rescue = ca.integrator("rescue", solver, ndae, 0.0, [1.0], loose)
         self.outputs_m = compiled.outputs.map(m)
+        # IDAS interpolates the tearing variables at the output times and leaves them out
+        # of its error test: solve them again there, exactly, from the states.
+        self.z_exact = None
+        if self.has_z:
+            residual = ca.Function(
+                "loops", [dae["z"], ca.vertcat(dae["t"], dae["x"], dae["p"])], [dae["alg"]]
+            )
+            newton = ca.rootfinder(
+                "loops_at_outputs",
+                "newton",
+                residual,
+                {"abstolStep": 1e-13, "max_iter": 8, "error_on_fail": False},
+            )
+            self.z_exact = (newton, newton.map(m))
         self.switching_m = compiled.switching.map(m)
         self._aliases = self.info.get("aliases", ())
         # Sources do not depend on parameters: their initial states are computed once.
         flat = compiled.sorted.model.flat
         parts = [np.asarray(k.signal.initial_state(t0), dtype=float) for k in flat.known]
         self.signal_x0 = np.concatenate(parts) if parts else np.zeros(0)
+
+    def _exact_z(
+        self, t: np.ndarray, x: np.ndarray, z: np.ndarray, p_all: np.ndarray
+    ) -> np.ndarray:
+        """Tearing variables (scaled) re-solved at the columns of x (scaled); IDAS's values
+        are the first guess and stay where Newton fails."""
+        if self.z_exact is None or z.size == 0:
+            return z
+        single, mapped = self.z_exact
+        n, m = len(t), self.macro
+        args = np.vstack([t[None, :], x, np.repeat(p_all[:, None], n, axis=1)])
+        if n == m:
+            out = np.asarray(mapped(z, args))
+        else:
+            out = np.column_stack(
+                [np.asarray(single(z[:, j], args[:, j])).ravel() for j in range(n)]
+            )
+        ok = np.all(np.isfinite(out), axis=0)
+        return np.where(ok[None, :], out, z)
 
     def _evaluate_outputs(
         self, t: np.ndarray, x: np.ndarray, z: np.ndarray, p_all: np.ndarray
@@ -185,7 +233,13 @@ class Simulator:
                 raise KeyError(
                     f"start: {name!r} is not a state; the states are {', '.join(c.state_names)}"
                 )
-            x_start[c.state_names.index(name)] = float(value)
+            i = c.state_names.index(name)
+            if not c.state_uses_start[i]:
+                raise ValueError(
+                    f"start: {name} starts at steady state (init='steady'), so a start value "
+                    "would be ignored; declare it fixed=True or build with init='start'"
+                )
+            x_start[i] = float(value)
         run = _Run(self, p)
         try:
             run.initialize(x_start)
@@ -259,6 +313,7 @@ class _Run:
         self.events: list[tuple[float, str]] = []
         self.warnings: list[str] = []
         self.rescues = 0
+        self.macro_steps = 0
         self.rescue_window: list = []  # [start, end, diagnosis] of loose-tolerance steps
 
     # parameters of the normalized-time integrator ---------------------------------
@@ -416,7 +471,7 @@ class _Run:
     # integration ---------------------------------------------------------------------
     def integrate(self) -> None:
         sim = self.sim
-        grid, m = sim.time, sim.macro
+        grid, m = sim.grid, sim.macro
         t_end = sim.options.t_end
         inner_edges = set(sim.edges[1:-1].tolist())
         while self.t < t_end - 1e-14 * max(1.0, abs(t_end)):
@@ -495,14 +550,16 @@ class _Run:
             self._fail(targets[-1], None)
         bad = self._inconsistent(targets, xf, zf, ts)
         if not np.any(bad):
-            self._record(targets, xf, zf)
+            self._record_outputs(targets, xf, zf)
             self.t, self.x, self.z = float(targets[-1]), xf[:, -1], zf[:, -1] if zf.size else self.z
-            if self.sim.info.get("backward") and self.sim.options.check_stability:
+            self.macro_steps += 1
+            watch = self.sim.info.get("backward") and self.sim.options.check_stability
+            if watch and self.macro_steps % 10 == 0:
                 self.check_zero_dynamics(initial=False)
             return True
         j = int(np.argmax(bad))
         if j > 0:
-            self._record(targets[:j], xf[:, :j], zf[:, :j])
+            self._record_outputs(targets[:j], xf[:, :j], zf[:, :j])
             self.t, self.x = float(targets[j - 1]), xf[:, j - 1]
             self.z = zf[:, j - 1] if zf.size else self.z
         self._locate_event(float(targets[j]), ts)
@@ -589,7 +646,7 @@ class _Run:
             self._record(
                 np.array([t0 + lo]), x_lo[:, None], z_lo[:, None] if z_lo.size else np.zeros((0, 1))
             )
-        # Flip the modes whose switching functions changed sign just after t0 + lo.
+        # Flip the modes whose switching functions changed sign by t0 + hi.
         xf, zf = self._call(self.sim.step_1, t0, hi, self.x, self.z, ts)
         c = self.c
         g = np.asarray(
@@ -611,8 +668,19 @@ class _Run:
                 time=t0 + lo,
             )
         self.modes = new
-        self.t, self.x, self.z = t0 + lo, x_lo, z_lo
+        # Restart just after the crossing, where the new modes already hold: restarting
+        # before it would let the old sign flip the mode straight back.
+        self.t, self.x = t0 + hi, xf[:, -1]
+        self.z = zf[:, -1] if zf.size else self.z
         self.reinitialize(ts)
+
+    def _record_outputs(self, t: np.ndarray, xf: np.ndarray, zf: np.ndarray) -> None:
+        """Record the columns that are output points (the others only serve the checks)."""
+        keep = self.sim.is_output[np.searchsorted(self.sim.grid, t)]
+        if np.all(keep):
+            self._record(t, xf, zf)
+        elif np.any(keep):
+            self._record(t[keep], xf[:, keep], zf[:, keep])
 
     def _record_right_limit(self) -> None:
         """At a source discontinuity, also record the values just after it (same time)."""
@@ -627,6 +695,7 @@ class _Run:
         if ts is None:  # the segment of the recorded interval (left limit at its end)
             ts = self.t_seg(float(t[0]) - 1e-12 if n == 1 else float(t[n // 2]))
         pa = self.p_all(ts)
+        zf = self.sim._exact_z(t, xf, zf, pa)
         zz = zf * c.z_scale[:, None] if zf.size else np.zeros((0, n))
         vals = self.sim._evaluate_outputs(t, xf * c.x_scale[:, None], zz, pa)
         bad = ~np.all(np.isfinite(vals), axis=0)

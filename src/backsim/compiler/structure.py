@@ -21,15 +21,19 @@ __all__ = ["check_structure", "maximum_matching"]
 def maximum_matching(
     incidence: list[set[int]], n_vars: int
 ) -> tuple[dict[int, int], dict[int, int]]:
-    """Maximum bipartite matching; returns (equation -> var, var -> equation)."""
+    """Maximum bipartite matching (Hopcroft-Karp); returns (equation -> var, var -> equation).
+
+    Nodes are plain integers (equations 0..n-1, variables n..n+m-1): integer hashes do not
+    depend on PYTHONHASHSEED, so the matching, and every choice built on it, is the same
+    in every process.
+    """
+    n = len(incidence)
     g = nx.Graph()
-    eq_nodes = [("e", i) for i in range(len(incidence))]
-    g.add_nodes_from(eq_nodes, bipartite=0)
-    g.add_nodes_from((("v", j) for j in range(n_vars)), bipartite=1)
+    g.add_nodes_from(range(n + n_vars))
     for i, vs in enumerate(incidence):
-        g.add_edges_from((("e", i), ("v", j)) for j in vs)
-    m = nx.bipartite.hopcroft_karp_matching(g, top_nodes=eq_nodes)
-    e2v = {a[1]: b[1] for a, b in m.items() if a[0] == "e"}
+        g.add_edges_from((i, n + j) for j in sorted(vs))
+    m = nx.bipartite.hopcroft_karp_matching(g, top_nodes=range(n))
+    e2v = {a: b - n for a, b in m.items() if a < n}
     v2e = {b: a for a, b in e2v.items()}
     return e2v, v2e
 

@@ -35,6 +35,7 @@ def build(
     max_step: float | None = None,
     jit: bool = False,
     check_stability: bool = True,
+    max_wall_s: float | None = None,
 ) -> Simulator:
     """Compile ``model`` and prepare its integrators; returns a reusable simulator.
 
@@ -56,6 +57,7 @@ def build(
         max_step=max_step,
         jit=jit,
         check_stability=check_stability,
+        max_wall_s=max_wall_s,
     )
     sim = Simulator(comp, options)
     sim.build_s = time.perf_counter() - tic

@@ -51,7 +51,7 @@ class SimulationOptions:
     n_points: int = 501
     rtol: float = 1e-8
     atol: float = 1e-10
-    max_num_steps: int = 100_000
+    max_num_steps: int = 5_000
     max_step: float | None = None
     macro_points: int = 25
     #: Largest gap [s] between checks of the switching functions (default: 1/400 of the
@@ -60,6 +60,8 @@ class SimulationOptions:
     event_tol: float = 1e-9
     max_events: int = 10_000
     check_stability: bool = True
+    #: Stop a run that takes longer than this [s of wall-clock time] (None: no limit).
+    max_wall_s: float | None = None
     #: Compile the DAE to machine code with gcc (about a second once; runs ~3x faster).
     jit: bool = False
 
@@ -146,7 +148,10 @@ class Simulator:
             self.step_1 = ca.integrator("single", solver, ndae, 0.0, [1.0], opts)
             # For a few microseconds after a hard jump, when the strict corrector cannot start.
             loose = dict(
-                opts, reltol=max(100 * options.rtol, 1e-6), abstol=max(1e3 * options.atol, 1e-7)
+                opts,
+                reltol=max(100 * options.rtol, 1e-6),
+                abstol=max(1e3 * options.atol, 1e-7),
+                max_num_steps=2000,
             )
             self.step_rescue = ca.integrator("rescue", solver, ndae, 0.0, [1.0], loose)
         self.outputs_m = compiled.outputs.map(m)
@@ -474,7 +479,16 @@ class _Run:
         grid, m = sim.grid, sim.macro
         t_end = sim.options.t_end
         inner_edges = set(sim.edges[1:-1].tolist())
+        limit = sim.options.max_wall_s
+        deadline = None if limit is None else _time.perf_counter() + limit
         while self.t < t_end - 1e-14 * max(1.0, abs(t_end)):
+            if deadline is not None and _time.perf_counter() > deadline:
+                raise SimulationError(
+                    f"the run took longer than max_wall_s = {limit:g} s and was stopped at "
+                    f"t = {self.t:.6g} s: the solver is crawling.{self.diagnosis(threshold=1.0)}"
+                    f" Results up to t = {self.t:.6g} s are kept.",
+                    time=self.t,
+                )
             if self.t in inner_edges:
                 self.reinitialize(self.t_seg(self.t + 1e-12))
                 self._record_right_limit()
@@ -577,17 +591,20 @@ class _Run:
             return False
         if self.rescue_window and abs(self.rescue_window[1] - self.t) < 1e-12:
             self.rescue_window[1] = self.t + h  # the same stretch goes on
+            self.rescue_window[3] += 1
+            if self.rescue_window[3] > 50:  # crawling: give up rather than run forever
+                return False
         else:
             if self.rescue_window:
                 self._note_rescue()
-            self.rescue_window = [self.t, self.t + h, self.diagnosis(threshold=1.0)]
+            self.rescue_window = [self.t, self.t + h, self.diagnosis(threshold=1.0), 1]
         self.t, self.x = self.t + h, xf[:, -1]
         self.z = zf[:, -1] if zf.size else self.z
         self.rescues += 1
         return True
 
     def _note_rescue(self) -> None:
-        a, b, where = self.rescue_window
+        a, b, where, _ = self.rescue_window
         self.warnings.append(
             f"from t = {a:.6g} s to {b:.6g} s the integrator needed looser tolerances to "
             f"get past a hard point.{where} Results there are less accurate than asked."
@@ -607,7 +624,10 @@ class _Run:
         sign = 2 * self.modes - 1  # +1 where g must stay >= 0
 
         def trial(tau: float) -> tuple[float, bool, np.ndarray, np.ndarray]:
-            xf, zf = self._call(self.sim.step_1, t0, tau, self.x, self.z, ts)
+            try:
+                xf, zf = self._call(self.sim.step_1, t0, tau, self.x, self.z, ts)
+            except RuntimeError as err:
+                self._fail(t0 + tau, err)
             g = self._switching(np.array([t0 + tau]), xf, zf, ts)[:, 0]
             return float(np.min(sign * g)), bool(np.any((g >= 0) != (self.modes > 0))), xf, zf
 
@@ -647,7 +667,10 @@ class _Run:
                 np.array([t0 + lo]), x_lo[:, None], z_lo[:, None] if z_lo.size else np.zeros((0, 1))
             )
         # Flip the modes whose switching functions changed sign by t0 + hi.
-        xf, zf = self._call(self.sim.step_1, t0, hi, self.x, self.z, ts)
+        try:
+            xf, zf = self._call(self.sim.step_1, t0, hi, self.x, self.z, ts)
+        except RuntimeError as err:
+            self._fail(t0 + hi, err)
         c = self.c
         g = np.asarray(
             c.switching(
@@ -746,8 +769,36 @@ class _Run:
         reason = _first_line(err).rstrip(". ") if err is not None else "non-finite states"
         raise SimulationError(
             f"the integrator failed between t = {self.t:.6g} s and {t_target:.6g} s: "
-            f"{reason}.{self.diagnosis()} Results up to t = {self.t:.6g} s are kept.",
+            f"{reason}.{self.diagnosis()}{self._limits_at_failure()} "
+            f"Results up to t = {self.t:.6g} s are kept.",
             time=self.t,
+        )
+
+    def _limits_at_failure(self) -> str:
+        """Declared limits broken at the last recorded point: often why the inverse failed
+        (a drive that cannot deliver: pressures at supply, opening growing without bound)."""
+        c = self.c
+        flat = c.sorted.model.flat
+        params = dict(zip(c.parameter_names, self.p.tolist()))
+        index = {n: i for i, n in enumerate(c.output_names)}
+        broken = []
+        for info in (*flat.variables, *(a.info for a in flat.aliases)):
+            i = index.get(info.name)
+            if i is None or not hasattr(self, "last_values"):
+                continue
+            value = float(self.last_values[i])
+            for bound, side in ((info.min, "below its minimum"), (info.max, "above its maximum")):
+                limit = params.get(bound, None) if isinstance(bound, str) else bound
+                if limit is None:
+                    continue
+                if (value < limit) if side.startswith("below") else (value > limit):
+                    broken.append(f"{info.name} = {value:.4g} {info.unit} is {side} {limit:.4g}")
+        if not broken:
+            return ""
+        return (
+            " At that time the model is beyond its declared limits: "
+            + "; ".join(broken[:6])
+            + ". The drive probably cannot deliver the duty cycle there."
         )
 
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import json
 import math
 import os
@@ -41,11 +40,7 @@ __all__ = ["main"]
 USER_ERRORS = (CaseError, BuildError, ModelError, SimulationError)
 EXIT_USER_ERROR = 2
 #: Modules with a ``register(subparsers)`` function that adds their commands.
-STUDY_COMMANDS = tuple(
-    name
-    for name in ("backsim.studies.sweep", "backsim.studies.optimize", "backsim.studies.report")
-    if importlib.util.find_spec(name) is not None
-)
+STUDY_COMMANDS = ("backsim.studies.sweep", "backsim.studies.optimize", "backsim.studies.report")
 
 
 # -- entry point -----------------------------------------------------------------------
@@ -121,9 +116,7 @@ def _parser() -> argparse.ArgumentParser:
     chk.add_argument("case", type=Path, metavar="CASE", help="the case file (TOML)")
     chk.set_defaults(command=_check)
     for module in STUDY_COMMANDS:  # sweep, optimize, report: each module registers its own
-        register = getattr(importlib.import_module(module), "register", None)
-        if register is not None:  # a module being written may not have it yet
-            register(sub)
+        importlib.import_module(module).register(sub)
     return p
 
 

@@ -169,7 +169,8 @@ class Figure:
             return float(np.min(y))
         if self.kind == "mean":
             t = np.asarray(run.result.time, dtype=float)
-            return float(np.trapezoid(y, t) / (t[-1] - t[0]))
+            area = float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+            return area / float(t[-1] - t[0])
         return float(y[-1])
 
 
@@ -207,9 +208,9 @@ class Settings:
     this of 0 (a design bound within it in normalized coordinates) is reported active;
     ``jit``: compile the model with gcc; ``max_steps``: the integrator's step limit per
     call (``SimulationOptions.max_num_steps``, one call spans 25 output points): a design
-    whose inverse ceases to exist makes the integrator grind with tiny steps, and with
-    the simulator's default of 100000 such a run takes a minute before it fails, with
-    500 a fraction of a second (designs that merely run slowly are not affected);
+    whose inverse ceases to exist makes the integrator grind with tiny steps: with the
+    simulator's default (5000) such a run takes seconds before it fails, with 500 a
+    fraction of one (designs that merely run slowly are not affected);
     ``time_limit`` [s]: a simulation running longer fails
     (``SimulationOptions.max_wall_s``; 0: no limit).
     """
@@ -223,7 +224,7 @@ class Settings:
     seed: int = 0
     method: str = "cobyqa"
     margin: float = 1e-4
-    active_tol: float = 2e-3
+    active_tol: float = 5e-3
     jit: bool = True
     max_steps: int = 500
     time_limit: float = 10.0
@@ -389,7 +390,7 @@ def settings_from_case(case: Case, **overrides: Any) -> Settings:
         constraints = ["max(p_A) <= 180 bar"]       # extra constraints (default none)
         variant = "table2"                          # gives the other parameters
         starts = 6
-        max_evals = 600
+        max_evals = 300
         seed = 0
         method = "cobyqa"
         design = { A_p = ["3 cm^2", "10 cm^2"], alpha = [0.3, 1] }
@@ -586,7 +587,8 @@ class _Built:
     notes: tuple[str, ...]
 
 
-#: Simulators built in THIS process, by (case file, jit): CasADi functions cannot be
+#: Simulators built in THIS process, by (case file, jit, step and time limits): CasADi
+#: functions cannot be
 #: pickled, so each worker process builds its own once and keeps it for its starts.
 _BUILT: dict[tuple[str, bool, int, float], _Built] = {}
 
@@ -647,7 +649,8 @@ class _Budget(Exception):
 class _Task:
     """What a local search needs, picklable: the case file, the settings, the base
     parameters [SI], the names of the constraints in order (and those held without the
-    margin), the reference objective, the time limit per run [s]."""
+    margin) and the reference objective (that of the base variant: the objective is
+    divided by it)."""
 
     case_path: str
     settings: Settings
@@ -1369,6 +1372,19 @@ def print_optimum(opt: Optimum, out: Any) -> None:
             *("-" if comp[n]["energy_in_J"] is None else str(comp[n]["violations"]) for n in names),
         ]
     )
+    if s.constraints:
+        rows.append(
+            [
+                "feasible (limits and extra constraints)",
+                "",
+                _yes(opt.feasible),
+                "",
+                *(
+                    "-" if comp[n]["energy_in_J"] is None else _yes(comp[n]["feasible"])
+                    for n in names
+                ),
+            ]
+        )
     rows.append(
         [
             "optimum vs variant [%]",
@@ -1393,6 +1409,10 @@ def print_optimum(opt: Optimum, out: Any) -> None:
         + (", ".join(opt.active) if opt.active else "none"),
         file=out,
     )
+
+
+def _yes(flag: bool) -> str:
+    return "yes" if flag else "no"
 
 
 def _pct(value: float | None) -> str:

@@ -114,18 +114,19 @@ def _read_series(path: Path, run: str) -> SeriesData:
     return SeriesData(run, time, columns, units)
 
 
-def _case_info(case_path: str) -> tuple[dict[str, str], tuple[Any, ...], str]:
-    """The case's display units and limits if its file can still be read, else none
-    (and why not)."""
+def _case_info(case_path: str) -> tuple[str, dict[str, str], tuple[Any, ...], str]:
+    """The case's title, display units and limits if its file can still be read, else
+    none (and why not)."""
     if not case_path or not Path(case_path).is_file():
-        return {}, (), ""
+        return "", {}, (), ""
     try:
         from backsim.studies.case import load_case
 
         case = load_case(case_path)
     except Exception as err:  # the page must not depend on the case file
-        return {}, (), f"display units of {case_path} not used: {' '.join(str(err).split())}"
-    return dict(case.report.display_units), tuple(case.limits), ""
+        text = " ".join(str(err).split())
+        return "", {}, (), f"display units of {case_path} not used: {text}"
+    return case.title, dict(case.report.display_units), tuple(case.limits), ""
 
 
 def _read_sweep(folder: Path) -> tuple[Any, dict[str, Any] | None]:
@@ -187,7 +188,9 @@ def read_folder(folder: str | Path) -> FolderContents:
             f"{folder}: no summary.json, optimum.json, sweep.parquet, pareto.json or "
             "NAME/timeseries.parquet: not an output folder of backsim"
         )
-    units, limits, note = _case_info(case)
+    case_title, units, limits, note = _case_info(case)
+    if summary is None and optimum is None and case_title:
+        title = case_title
     return FolderContents(
         folder=folder,
         title=title,

@@ -588,8 +588,8 @@ class _Built:
 
 
 #: Simulators built in THIS process, by (case file, jit, step and time limits): CasADi
-#: functions cannot be
-#: pickled, so each worker process builds its own once and keeps it for its starts.
+#: functions cannot be pickled, so each worker process builds its own once and keeps it
+#: for its starts.
 _BUILT: dict[tuple[str, bool, int, float], _Built] = {}
 
 

@@ -8,7 +8,8 @@ what the folder holds, whichever command wrote it:
 - ``optimum.json`` (``backsim optimize``): the design against every variant, the method,
   the evaluations and the active constraints; the optimum's energies join the bars;
 - ``NAME/timeseries.parquet``: the time series of every run, one plot with a selector
-  for any variable (all runs overlaid);
+  for any variable (all runs overlaid, the case's limits dashed; ``report.html#var=p_A``
+  opens the page on ``p_A``);
 - ``sweep.parquet`` + ``sweep.json`` (``backsim sweep``): the energy drawn against each
   swept parameter and the designs in parallel coordinates, feasible ones coloured by
   their energy;
@@ -114,19 +115,19 @@ def _read_series(path: Path, run: str) -> SeriesData:
     return SeriesData(run, time, columns, units)
 
 
-def _case_info(case_path: str) -> tuple[str, dict[str, str], tuple[Any, ...], str]:
-    """The case's title, display units and limits if its file can still be read, else
+def _case_info(case_path: str) -> tuple[Any, dict[str, str], tuple[Any, ...], str]:
+    """The case, its display units and limits if its file can still be read, else
     none (and why not)."""
     if not case_path or not Path(case_path).is_file():
-        return "", {}, (), ""
+        return None, {}, (), ""
     try:
         from backsim.studies.case import load_case
 
         case = load_case(case_path)
     except Exception as err:  # the page must not depend on the case file
         text = " ".join(str(err).split())
-        return "", {}, (), f"display units of {case_path} not used: {text}"
-    return case.title, dict(case.report.display_units), tuple(case.limits), ""
+        return None, {}, (), f"display units of {case_path} not used: {text}"
+    return case, dict(case.report.display_units), tuple(case.limits), ""
 
 
 def _read_sweep(folder: Path) -> tuple[Any, dict[str, Any] | None]:
@@ -188,9 +189,13 @@ def read_folder(folder: str | Path) -> FolderContents:
             f"{folder}: no summary.json, optimum.json, sweep.parquet, pareto.json or "
             "NAME/timeseries.parquet: not an output folder of backsim"
         )
-    case_title, units, limits, note = _case_info(case)
-    if summary is None and optimum is None and case_title:
-        title = case_title
+    loaded, units, limits, note = _case_info(case)
+    if loaded is not None:
+        if summary is None and optimum is None:
+            title = loaded.title
+        for p in loaded.phases:  # the labels of the phases, where the JSON has none
+            if p.name in phases and phases[p.name].get("label") in (None, p.name):
+                phases[p.name] = {**phases[p.name], "label": p.label or p.name}
     return FolderContents(
         folder=folder,
         title=title,
@@ -833,6 +838,8 @@ _SCRIPT = """
     Plotly.react("series-plot", traces, layout, config);
   }
   var select = document.getElementById("series-select");
+  var wanted = decodeURIComponent((location.hash.match(/var=([^&]+)/) || [])[1] || "");
+  if (select && series.names.indexOf(wanted) >= 0) { select.value = wanted; }
   if (select && series.names.length) {
     select.addEventListener("change", function () { drawSeries(select.value); });
     drawSeries(select.value);

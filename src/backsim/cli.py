@@ -120,7 +120,8 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _output_options(p: argparse.ArgumentParser) -> None:
+def add_out_option(p: argparse.ArgumentParser) -> None:
+    """The ``--out DIR`` option every command that writes files shares."""
     p.add_argument(
         "--out",
         type=Path,
@@ -128,6 +129,10 @@ def _output_options(p: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="folder for the output files (default: ./backsim-out)",
     )
+
+
+def _output_options(p: argparse.ArgumentParser) -> None:
+    add_out_option(p)
     p.add_argument("--no-figures", action="store_true", help="write no PNG figures")
 
 

@@ -1179,13 +1179,9 @@ def register(subparsers: Any) -> None:
         help="also compute the Pareto front of the objective against design parameter NAME "
         "over the feasible evaluations (NAME minimized, NAME:max maximized)",
     )
-    p.add_argument(
-        "--out",
-        type=Path,
-        default=Path("backsim-out"),
-        metavar="DIR",
-        help="folder for the output files (default: ./backsim-out)",
-    )
+    from backsim.cli import add_out_option
+
+    add_out_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(command=_command)
 

@@ -1338,13 +1338,9 @@ def register(subparsers: Any) -> None:
         "--restart", action="store_true", help="discard the results of an earlier sweep in DIR"
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument(
-        "--out",
-        type=Path,
-        default=Path("backsim-out"),
-        metavar="DIR",
-        help="folder for the output files (default: ./backsim-out)",
-    )
+    from backsim.cli import add_out_option
+
+    add_out_option(p)
     p.set_defaults(command=_command)
 
 

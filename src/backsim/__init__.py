@@ -37,7 +37,7 @@ from backsim.model.functions import (
     tan,
     tanh,
 )
-from backsim.simulate import Result, SimulationError, Simulator, build, simulate
+from backsim.simulate import NotInvertibleError, Result, SimulationError, Simulator, build, simulate
 
 __version__ = "0.1.0"
 
@@ -51,6 +51,7 @@ __all__ = [
     "Result",
     "Signal",
     "SimulationError",
+    "NotInvertibleError",
     "Simulator",
     "Variable",
     "abs",

@@ -198,9 +198,16 @@ def _check(args: argparse.Namespace) -> int:
     for name, d in rep["differentiated"].items():
         supplied = d["supplied"]
         sup = "all" if supplied == math.inf else str(int(supplied))
-        rows.append([name, str(d["times"]), sup, d["source"]])
-    print("\nprescribed signals", file=out)
-    print(_table([["variable", "differentiated", "supplied", "source"]], rows, "lrrl"), file=out)
+        degree = "-" if d["relative_degree"] is None else str(d["relative_degree"])
+        rows.append([name, str(d["times"]), degree, sup, d["source"]])
+    print(
+        "\nprescribed signals (relative degree: of a prescribed output, after conversions)",
+        file=out,
+    )
+    header = [["variable", "differentiated", "relative degree", "supplied", "source"]]
+    print(_table(header, rows, "lrrrl"), file=out)
+    for conv in comp.cancellations:
+        print(f"backsim: warning: {conv.message}", file=sys.stderr)
     loops = rep["loops"]
     print(f"\nalgebraic loops ({len(loops)})", file=out)
     if loops:

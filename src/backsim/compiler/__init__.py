@@ -4,6 +4,7 @@ One module per pass, each a function from one plain data structure to the next
 (:mod:`backsim.compiler.ir`)::
 
     flatten -> eliminate_aliases -> check_structure -> reduce_index
+    (checked numerically, with conversions: convert_cancellations)
     -> check_derivative_counts -> select_states -> sort_blocks -> generate
 """
 
@@ -15,6 +16,7 @@ from dataclasses import dataclass, field
 from backsim.compiler.aliases import eliminate_aliases
 from backsim.compiler.blt import sort_blocks
 from backsim.compiler.codegen import CompiledModel, generate
+from backsim.compiler.conversion import Cancellation, convert_cancellations
 from backsim.compiler.discontinuities import lock_modes
 from backsim.compiler.dummy_derivatives import select_states
 from backsim.compiler.errors import BuildError, DerivativeError, StructuralError
@@ -36,6 +38,8 @@ __all__ = [
     "lock_modes",
     "check_structure",
     "reduce_index",
+    "convert_cancellations",
+    "Cancellation",
     "check_derivative_counts",
     "select_states",
     "sort_blocks",
@@ -50,6 +54,8 @@ class Compilation:
     compiled: CompiledModel
     timings: dict[str, float] = field(default_factory=dict)
     findings: tuple[Finding, ...] = ()
+    #: Conversions applied because highest derivatives cancelled (pass 4b).
+    cancellations: tuple[Cancellation, ...] = ()
 
     @property
     def build_s(self) -> float:
@@ -98,11 +104,19 @@ class Compilation:
         c = self.compiled
         model = c.sorted.model
         flat = model.flat
+        outputs = set(self.info()["prescribed_outputs"])
         return {
             "states": list(c.state_names),
             "differentiated": {
                 flat.variables[k.variable].name: {
                     "times": model.reduced.known_orders.get(k.variable, 0),
+                    # Of a prescribed output: how often it is differentiated before the
+                    # freed inputs appear, after the conversions (pass 4b).
+                    "relative_degree": (
+                        model.reduced.known_orders.get(k.variable, 0)
+                        if flat.variables[k.variable].name in outputs
+                        else None
+                    ),
                     "supplied": k.signal.supplies,
                     "source": k.signal.describe(),
                 }
@@ -121,7 +135,12 @@ class Compilation:
                 for b in c.sorted.blocks
                 if b.tears
             ],
-            "warnings": [f.message for f in self.findings],
+            "warnings": [f.message for f in self.findings]
+            + [c.message for c in self.cancellations],
+            "cancellations": [
+                {"replaced": c.replaced, "by": c.combination, "cancelled": list(c.cancelled)}
+                for c in self.cancellations
+            ],
             "timings_s": dict(self.timings),
         }
 
@@ -140,10 +159,10 @@ def compile_model(model: Model, *, init: str = "steady", t0: float = 0.0) -> Com
     flat = timed("aliases", eliminate_aliases, flat)
     flat = timed("modes", lock_modes, flat)
     flat = timed("structure", check_structure, flat)
-    reduced = timed("pantelides", reduce_index, flat)
+    reduced, cancellations = timed("pantelides", convert_cancellations, flat, t0=t0)
     check_derivative_counts(reduced)
     findings = check_smoothness(reduced)
     index1 = timed("dummy_derivatives", select_states, reduced, t0)
     sorted_model = timed("blt", sort_blocks, index1)
     compiled = timed("codegen", generate, sorted_model, init)
-    return Compilation(compiled, timings, findings)
+    return Compilation(compiled, timings, findings, cancellations)

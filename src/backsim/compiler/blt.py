@@ -8,15 +8,19 @@ then torn (:mod:`backsim.compiler.tearing`) so that its Newton system is small.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
+
 import networkx as nx
 
 from backsim.compiler.errors import StructuralError
-from backsim.compiler.ir import Block, EquationInfo, IndexOneModel, Node, SortedModel
+from backsim.compiler.intervals import EVERYTHING, Interval, bounds, intersect
+from backsim.compiler.ir import Block, EquationInfo, FlatModel, IndexOneModel, Node, SortedModel
 from backsim.compiler.structure import maximum_matching
 from backsim.compiler.symbols import SymbolTable
 from backsim.compiler.tearing import tear
 
-__all__ = ["sort_blocks", "block_triangular", "sort_equations"]
+__all__ = ["sort_blocks", "block_triangular", "sort_equations", "declared_ranges"]
 
 
 def block_triangular(incidence: list[set[int]], n_vars: int) -> list[tuple[list[int], list[int]]]:
@@ -45,9 +49,17 @@ def block_triangular(incidence: list[set[int]], n_vars: int) -> list[tuple[list[
 
 
 def sort_equations(
-    equations: list[EquationInfo], unknowns: list[Node], table: SymbolTable, describe
-) -> tuple[Block, ...]:  # type: ignore[no-untyped-def]
-    """BLT-sort and tear ``equations`` for ``unknowns``; returns the torn blocks."""
+    equations: list[EquationInfo],
+    unknowns: list[Node],
+    table: SymbolTable,
+    describe,  # type: ignore[no-untyped-def]
+    declared: Mapping[str, Interval],
+) -> tuple[Block, ...]:
+    """BLT-sort and tear ``equations`` for ``unknowns``; returns the torn blocks.
+
+    ``declared``: symbol name -> interval it stays in (:func:`declared_ranges`), the
+    ground of the tearing pivots' proofs.
+    """
     col = {n: j for j, n in enumerate(unknowns)}
     incidence = [{col[n] for n in table.nodes_in(eq.residual) if n in col} for eq in equations]
     try:
@@ -67,12 +79,16 @@ def sort_equations(
         ) from None
     safe = frozenset(table.parameters)
     risky = table.risky_names()
+    ranges = dict(declared)
     blocks = []
     for eq_idx, var_idx in parts:
         nodes = [unknowns[j] for j in var_idx]
         residuals = [equations[i].residual for i in eq_idx]
         syms = [table.symbol(n) for n in nodes]
-        solved, tears, res_idx = tear(residuals, syms, safe, risky)
+        solved, tears, res_idx = tear(residuals, syms, safe, risky, ranges)
+        for _, j, expr in solved:  # computed ranges, for the pivots of later blocks
+            name = syms[j].name()
+            ranges[name] = intersect(ranges.get(name, EVERYTHING), bounds(expr, ranges))
         blocks.append(
             Block(
                 equations=tuple(eq_idx),
@@ -85,10 +101,38 @@ def sort_equations(
     return tuple(blocks)
 
 
+def declared_ranges(flat: FlatModel, t0: float = 0.0) -> dict[str, Interval]:
+    """Intervals the symbols stay in: parameters at their values, variables (order 0)
+    within their declared ``min``/``max`` (a bound may name a parameter), switch modes in
+    [0, 1], time from ``t0`` on. Derivatives are unbounded."""
+    values = {p.name: p.value for p in flat.parameters}
+    out: dict[str, Interval] = {}
+    for sym, p in zip(flat.parameter_symbols, flat.parameters):
+        out[sym.name()] = (p.value, p.value)
+
+    def limit(bound, default: float) -> float:  # type: ignore[no-untyped-def]
+        if bound is None:
+            return default
+        value = values.get(bound) if isinstance(bound, str) else float(bound)
+        return default if value is None else float(value)
+
+    for info, syms in zip(flat.variables, flat.symbols):
+        if syms:
+            out[syms[0].name()] = (limit(info.min, -math.inf), limit(info.max, math.inf))
+    for m in flat.modes:
+        out[m.symbol.name()] = (0.0, 1.0)
+    out[flat.time.name()] = (t0, math.inf)
+    return out
+
+
 def sort_blocks(model: IndexOneModel) -> SortedModel:
     """BLT-sort the index-1 model for its unknowns (states are inputs)."""
     table = SymbolTable(model.flat)
     blocks = sort_equations(
-        list(model.equations), list(model.unknowns), table, model.flat.node_name
+        list(model.equations),
+        list(model.unknowns),
+        table,
+        model.flat.node_name,
+        declared_ranges(model.flat),
     )
     return SortedModel(model=model, blocks=blocks)

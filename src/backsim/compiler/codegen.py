@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from backsim.compiler.blt import sort_equations
+from backsim.compiler.blt import declared_ranges, sort_equations
+from backsim.compiler.conversion import system_jacobian
 from backsim.compiler.errors import BuildError
 from backsim.compiler.initialization import initial_conditions
 from backsim.compiler.ir import IndexOneModel, Node, SortedModel
@@ -34,6 +35,8 @@ from backsim.compiler.symbols import SymbolTable
 __all__ = ["CompiledModel", "InitBlock", "generate", "INIT_MODES"]
 
 INIT_MODES = ("steady", "start")
+#: Torn loops up to this size have their Jacobian determinant watched during a run.
+MAX_WATCHED_LOOP = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,6 +85,19 @@ class CompiledModel:
     health_labels: tuple[str, ...]
     torn_blocks: tuple[tuple[str, tuple[int, ...], tuple[int, ...]], ...]  # alg rows, z cols
     linearization: ca.Function  # (t, x_scaled, z_scaled, p) -> f_x, f_z, g_x, g_z
+    #: The system Jacobian (:mod:`backsim.compiler.conversion`) of the highest derivatives:
+    #: (w, p, t, xs) -> J, w the initialization nodes. Singular: no inverse there.
+    invertibility: ca.Function
+    #: (t, x_scaled, z_scaled, p) -> determinant of each small torn loop's Jacobian: a
+    #: sign change is a point where the loop is singular (watched as a root at run time).
+    singular_watch: ca.Function
+    singular_watch_labels: tuple[str, ...]
+    invertibility_rows: tuple[str, ...]  # each row: its equation, differentiated
+    invertibility_outputs: tuple[tuple[str, ...], ...]  # prescribed derivatives in each row
+    invertibility_columns: tuple[str, ...]  # each column: an unknown's highest derivative
+    invertibility_scale: np.ndarray  # nominal sizes of the columns
+    invertibility_used: tuple[str, ...]  # the variables the entries depend on
+    invertibility_uses: tuple[tuple[int, ...], ...]  # per row: which of those it uses
 
 
 def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
@@ -211,12 +227,26 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
             )
             row += len(b.residuals)
             col += len(b.tears)
+    dets, det_labels = [], []
+    z_all_s = dae["z"]
+    for label, rows, cols in torn:
+        if len(rows) > MAX_WATCHED_LOOP:
+            continue
+        sub = ca.jacobian(dae["alg"][list(rows)], z_all_s[list(cols)])
+        det = ca.det(sub) if len(rows) > 1 else sub
+        if not det.is_constant():
+            dets.append(det)
+            det_labels.append(label)
+    singular_watch = ca.Function(
+        "singular_watch", [t, xt, zt, p_all], [ca.vertcat(*dets) if dets else ca.SX(0, 1)]
+    )
     known_names = [flat.node_name(table.node(s)) for s in known_syms]  # type: ignore[arg-type]
     output_names = tuple(flat.node_name(n) for n in out_nodes) + tuple(known_names)
 
     init_blocks, init_g, init_nodes, state_pos, tear_pos = _initialization(
         sorted_model, table, init, known_syms, known_defs, t, xs, p_all
     )
+    invert = _invertibility(sorted_model, table, known_syms, known_defs, t, xs, p_all)
     # Re-initialization after a discontinuity: every state keeps its value.
     reinit_blocks = _initialization(
         sorted_model, table, "start", known_syms, known_defs, t, xs, p_all, fixed_states=True
@@ -256,7 +286,46 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
         health_labels=tuple(health_labels),
         torn_blocks=tuple(torn),
         linearization=linearization,
+        singular_watch=singular_watch,
+        singular_watch_labels=tuple(det_labels),
+        **invert,
     )
+
+
+def _invertibility(sorted_model, table, known_syms, known_defs, t, xs, p):  # type: ignore[no-untyped-def]
+    """The system Jacobian as a function of the initialization nodes (run-time check),
+    with the values of the variables its entries depend on (for the message)."""
+    model = sorted_model.model
+    flat = model.flat
+    sj = system_jacobian(model.reduced)
+    nodes = sorted(set(model.states) | set(model.unknowns))
+    w = ca.SX.sym("w", len(nodes))
+    old = [*known_syms, *[table.symbol(n) for n in nodes]]
+    new = [*known_defs, *[w[i] for i in range(len(nodes))]]
+    used = sorted({s.name(): s for s in ca.symvar(sj.matrix) if table.node(s) is not None}.items())
+    index = {name: i for i, (name, _) in enumerate(used)}
+    exprs = [ca.densify(sj.matrix), *[sym for _, sym in used]]
+    exprs = ca.substitute(exprs, old, new) if old else exprs
+    prescribed = {k.variable for k in flat.known if flat.variables[k.variable].causality != "input"}
+    outputs, uses = [], []
+    for r, e in enumerate(sj.rows):
+        present: dict[int, int] = {}
+        for v, k in table.nodes_in(model.equations[e].residual):
+            if v in prescribed:
+                present[v] = max(present.get(v, 0), k)
+        outputs.append(tuple(flat.node_name((v, k)) for v, k in sorted(present.items())))
+        names = {s.name() for s in ca.symvar(sj.matrix[r, :])}
+        uses.append(tuple(index[n] for n in sorted(names) if n in index))
+    used_values = ca.vertcat(*exprs[1:]) if used else ca.SX(0, 1)
+    return {
+        "invertibility": ca.Function("invertibility", [w, p, t, xs], [exprs[0], used_values]),
+        "invertibility_rows": tuple(model.equations[e].description for e in sj.rows),
+        "invertibility_outputs": tuple(outputs),
+        "invertibility_columns": tuple(flat.node_name(n) for n in sj.columns),
+        "invertibility_scale": np.array([flat.variables[v].nominal for v, _ in sj.columns]),
+        "invertibility_used": tuple(name for name, _ in used),
+        "invertibility_uses": tuple(uses),
+    }
 
 
 def _output_nodes(model: IndexOneModel) -> list[Node]:
@@ -284,7 +353,7 @@ def _initialization(
     equations = list(model.equations) + conditions
     nodes = sorted(set(states) | set(model.unknowns))
     try:
-        blocks = sort_equations(equations, nodes, table, flat.node_name)
+        blocks = sort_equations(equations, nodes, table, flat.node_name, declared_ranges(flat))
     except BuildError as err:
         raise BuildError(
             "the initialization problem is singular: the initial conditions "

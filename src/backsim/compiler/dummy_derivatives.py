@@ -24,72 +24,12 @@ import scipy.linalg
 
 from backsim.compiler.errors import StateSelectionError
 from backsim.compiler.ir import IndexOneModel, Node, ReducedModel, SelectionLevel
+from backsim.compiler.sampling import start_point
 from backsim.compiler.symbols import SymbolTable
-from backsim.compiler.tearing import solve_linear
 
-__all__ = ["select_states", "evaluation_point"]
+__all__ = ["select_states"]
 
 _PREFERENCE = {"prefer": 1e-3, "default": 1.0, "avoid": 1e3}
-
-
-def evaluation_point(reduced: ReducedModel, t0: float = 0.0) -> dict[str, float]:
-    """Symbol name -> value at the start values: variables at ``start``, derivatives 0,
-    parameters at their values, known signals from their sources at ``t0``."""
-    flat = reduced.flat
-    values: dict[str, float] = {flat.time.name(): t0}
-    for p, sym in zip(flat.parameters, flat.parameter_symbols):
-        values[sym.name()] = p.value
-    known = flat.known_index
-    t, ts = ca.SX.sym("t"), ca.SX.sym("ts")
-    for v, syms in enumerate(flat.symbols):
-        for k, sym in enumerate(syms):
-            values[sym.name()] = flat.variables[v].start if k == 0 else 0.0
-        if v in known:
-            sig = known[v].signal
-            xs = ca.SX.sym("xs", sig.n_states)
-            x0 = sig.initial_state(t0)
-            for k in range(min(len(syms), int(min(sig.supplies, len(syms) - 1)) + 1)):
-                f = ca.Function("s", [t, ts, xs], [sig.derivative(k, t, ts, xs)])
-                values[syms[k].name()] = float(f(t0, t0 + 1e-9, x0))
-    _pin(reduced, values)
-    for mode in flat.modes:
-        args = ca.symvar(mode.switching)
-        g = ca.Function("switching", [ca.vertcat(*args)], [mode.switching]) if args else None
-        value = float(g([values.get(s.name(), 0.0) for s in args])) if g else 0.0
-        values[mode.symbol.name()] = 1.0 if value >= 0 else 0.0
-    return values
-
-
-def _pin(reduced: ReducedModel, values: dict[str, float]) -> None:
-    """Replace start values of variables that an equation fixes by parameters alone.
-
-    ``port.p == p_S`` pins a pressure: its start value is a guess, the equation is not.
-    """
-    flat = reduced.flat
-    table = SymbolTable(flat)
-    known = flat.known_index
-    pinned: set[int] = set()
-    for _ in range(5):
-        changed = False
-        for eq in flat.equations:
-            nodes = [n for n in table.nodes_in(eq.residual) if n[0] not in known]
-            free = [n for n in nodes if n[0] not in pinned]
-            if len(free) != 1 or free[0][1] != 0 or any(n[1] != 0 for n in nodes):
-                continue
-            (v, _), sym = free[0], table.symbol(free[0])
-            got = solve_linear(eq.residual, sym)
-            if got is None:
-                continue
-            expr = got[0]
-            syms = ca.symvar(expr)
-            f = ca.Function("pin", [ca.vertcat(*syms)] if syms else [ca.SX(0, 1)], [expr])
-            value = float(f([values.get(x.name(), 0.0) for x in syms]))
-            if np.isfinite(value):
-                values[sym.name()] = value
-                pinned.add(v)
-                changed = True
-        if not changed:
-            break
 
 
 def select_states(reduced: ReducedModel, t0: float = 0.0) -> IndexOneModel:
@@ -105,7 +45,7 @@ def select_states(reduced: ReducedModel, t0: float = 0.0) -> IndexOneModel:
             chain.append(reduced.derivative_of[chain[-1]])
         chains.append(chain)
 
-    point = evaluation_point(reduced, t0)
+    point = start_point(reduced, t0)
     dummies: set[Node] = set()
     levels: list[SelectionLevel] = []
     depth = 1

@@ -1,17 +1,31 @@
 """Tearing of algebraic loops (in the spirit of Carpanzano 2000).
 
 Inside a block, equations that are linear in exactly one remaining unknown are solved
-for it symbolically, preferring coefficients that are constants or parameters (they
-cannot vanish during a run). When no equation can be solved, one unknown is torn: it
-becomes an iteration variable of Newton's method. The tear is the candidate after which
-the most equations become solvable (a one-step lookahead). The equations left over are
-the residuals, as many as tears.
+for it symbolically. The coefficient of the unknown is the divisor, and it is classified
+by solvability, as the better Modelica tools do:
+
+- a constant, or an expression of parameters only: safe (a parameter-dependent one is
+  checked with the values of each run, see :mod:`backsim.compiler.codegen`);
+- an expression of variables that cannot vanish when every variable lies in its declared
+  ``min``/``max`` range (and every unknown solved before in its computed range): proven
+  by interval arithmetic (:mod:`backsim.compiler.intervals`), safe as well;
+- anything else (``sin(phi2)``, a velocity, a switch mode): *not used as a divisor*; the
+  unknown is left to Newton's method instead, whose Jacobian may well stay regular where
+  the coefficient vanishes.
+
+When no equation can be solved, one unknown is torn: it becomes an iteration variable of
+Newton's method. The tear is the candidate after which the most equations become
+solvable (a one-step lookahead). The equations left over are the residuals, as many as
+tears.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import casadi as ca
 
+from backsim.compiler.intervals import Interval, excludes_zero
 from backsim.compiler.structure import maximum_matching
 
 __all__ = ["tear", "solve_linear"]
@@ -54,8 +68,13 @@ def tear(
     unknowns: list[ca.SX],
     parameters: frozenset[str] = frozenset(),
     risky: frozenset[str] = frozenset(),
+    ranges: Mapping[str, Interval] | None = None,
 ) -> tuple[list[tuple[int, int, ca.SX]], list[int], list[int]]:
     """Tear one block.
+
+    ``ranges``: intervals of the symbols (declared limits, parameter values); a
+    coefficient that is not made of constants and parameters is used as a divisor only if
+    these prove it non-zero. ``None`` trusts every non-zero coefficient (the old rule).
 
     Returns ``(solved, tears, residual_eqs)``: ``solved`` lists ``(equation, unknown,
     expression)`` in evaluation order, where the expression may use tears, earlier solved
@@ -73,8 +92,14 @@ def tear(
     for i, r in enumerate(residuals):
         for j in inc[i]:
             got = solve_linear(r, unknowns[j], parameters, risky)
-            if got is not None:
-                sol[(i, j)] = got
+            if got is None:
+                continue
+            if ranges is not None and got[1] != _SAFE:
+                coef = ca.jacobian(r, unknowns[j])
+                if not excludes_zero(coef, ranges):
+                    continue  # the divisor could vanish on the run: Newton instead
+                got = (got[0], _VARIABLE)
+            sol[(i, j)] = got
 
     def propagate(open_eqs: set[int], open_vars: set[int]) -> list[tuple[int, int]]:
         order = []

@@ -7,7 +7,7 @@ from collections.abc import Mapping
 
 from backsim.compiler import Compilation, compile_model
 from backsim.model.model import Model
-from backsim.simulate.errors import InitializationError, SimulationError
+from backsim.simulate.errors import InitializationError, NotInvertibleError, SimulationError
 from backsim.simulate.options import Limit, SimulationOptions
 from backsim.simulate.result import Extreme, Result
 from backsim.simulate.simulator import JitNote, Simulator
@@ -22,6 +22,7 @@ __all__ = [
     "JitNote",
     "SimulationError",
     "InitializationError",
+    "NotInvertibleError",
 ]
 
 

@@ -9,9 +9,27 @@ from dataclasses import dataclass
 import numpy as np
 
 from backsim.compiler.codegen import CompiledModel
+from backsim.compiler.sampling import numerical_rank
 from backsim.simulate.errors import InverseUnstableError
 
-__all__ = ["Point", "health", "diagnosis", "zero_dynamics", "limits_broken"]
+__all__ = [
+    "Point",
+    "health",
+    "diagnosis",
+    "zero_dynamics",
+    "limits_broken",
+    "lost_influence",
+    "row_sizes",
+    "switched_off",
+    "START_RANK_TOL",
+    "RUN_RANK_TOL",
+]
+
+#: The system Jacobian counts as singular at the start below this relative singular
+#: value (rows and columns scaled), and at a failure of the run below the second (the
+#: integrator gives up before the matrix is exactly singular).
+START_RANK_TOL = 1e-10
+RUN_RANK_TOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -60,7 +78,8 @@ def diagnosis(
     worst, ratio = None, np.inf
     for label, value in now.items():
         ref = reference.get(label, 0.0)
-        r = value / ref if ref > 0 else (0.0 if value == 0 else np.inf)
+        # A coefficient that was zero at the start already did not *become* singular.
+        r = value / ref if ref > 0 else np.inf
         if not np.isfinite(value):
             r = 0.0
         if r < ratio:
@@ -152,4 +171,89 @@ def limits_broken(
         " At that time the model is beyond its declared limits: "
         + "; ".join(broken[:6])
         + ". The drive probably cannot deliver the duty cycle there."
+    )
+
+
+def row_sizes(
+    compiled: CompiledModel, w: np.ndarray, p_all: np.ndarray, t: float, xs: np.ndarray
+) -> np.ndarray | None:
+    """Largest scaled entry of each row of the system Jacobian at a point (the start)."""
+    c = compiled
+    if not c.invertibility_columns:
+        return None
+    with np.errstate(all="ignore"):
+        jac = np.asarray(c.invertibility(np.nan_to_num(w), p_all, t, xs)[0], dtype=float)
+    if not np.all(np.isfinite(jac)) or jac.shape[0] != jac.shape[1]:
+        return None
+    return np.max(np.abs(jac * c.invertibility_scale), axis=1)
+
+
+def switched_off(compiled: CompiledModel, modes: np.ndarray) -> str:
+    """ " Switched off at that time: ..." for the switches that are off ("" if none)."""
+    flat = compiled.sorted.model.flat
+    off = [m.text for m, on in zip(flat.modes, modes) if not on]
+    return f" Switched off at that time: {', '.join(off)}." if off else ""
+
+
+def lost_influence(
+    compiled: CompiledModel,
+    w: np.ndarray,
+    p_all: np.ndarray,
+    t: float,
+    xs: np.ndarray,
+    tol: float = START_RANK_TOL,
+    reference: np.ndarray | None = None,
+) -> str:
+    """Say which input loses its influence on which output where the system Jacobian of
+    the highest derivatives (Pryce 2001) is singular at the point ``w`` (all nodes in
+    ``compiled.init_nodes`` order); "" where it is regular.
+
+    E.g. "u has no effect on der(y) at t = 0 s, where y = 0: the inverse does not exist
+    there". ``reference``: the row sizes at the start (:func:`row_sizes`), so that a row
+    that shrinks along the run counts; by default each row is scaled by its own largest
+    entry. The columns of the right null vector are the highest derivatives (or freed
+    inputs) left undetermined, the rows of the left null vector the equations (and the
+    prescribed output derivatives in them) that lose them.
+    """
+    c = compiled
+    if not c.invertibility_columns:
+        return ""
+    with np.errstate(all="ignore"):
+        jac, used = c.invertibility(np.nan_to_num(w), p_all, t, xs)
+        jac, used = np.asarray(jac, dtype=float), np.asarray(used, dtype=float).ravel()
+    if not np.all(np.isfinite(jac)) or jac.shape[0] != jac.shape[1]:
+        return ""
+    try:
+        rank, left, right = numerical_rank(jac, c.invertibility_scale, tol, reference)
+    except (FloatingPointError, np.linalg.LinAlgError, ValueError):
+        return ""
+    if rank == jac.shape[0]:
+        return ""
+    v = np.abs(right[:, 0] / c.invertibility_scale)
+    row_size = np.max(np.abs(jac * c.invertibility_scale), axis=1)
+    if reference is not None:
+        row_size = np.array(reference, dtype=float)
+    row_size[~(row_size > 0)] = 1.0
+    u = np.abs(left[:, 0] * row_size)
+    cols = [j for j in np.argsort(-v) if v[j] > 1e-6 * np.max(v)]
+    rows = [i for i in np.argsort(-u) if u[i] > 1e-6 * np.max(u)]
+    lost = [c.invertibility_columns[j] for j in cols]
+    outputs = sorted({o for i in rows for o in c.invertibility_outputs[i]})
+    depends = sorted({k for i in rows for k in c.invertibility_uses[i]})
+    where = ", ".join(f"{c.invertibility_used[k]} = {used[k]:.6g}" for k in depends[:6])
+    where = f", where {where}" if where else ""
+    if outputs:
+        return (
+            f"{' and '.join(lost)} {'has' if len(lost) == 1 else 'have'} no effect on "
+            f"{', '.join(outputs)} at t = {t:.6g} s{where}: the inverse "
+            f"{'does not exist' if reference is None else 'ceases to exist'} "
+            "there (the system for the highest derivatives is singular). Prescribe a "
+            "motion that avoids this point (e.g. another start value or a later start of "
+            "the motion) or another output."
+        )
+    eqs = "\n".join(f"  - {c.invertibility_rows[i]}" for i in rows[:6])
+    return (
+        f"{', '.join(lost)} cannot be determined at t = {t:.6g} s{where}: the system for "
+        "the highest derivatives is singular there (a singular point of the model), in "
+        f"these equations:\n{eqs}"
     )

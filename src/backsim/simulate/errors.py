@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
-__all__ = ["SimulationError", "InitializationError", "InverseUnstableError"]
+__all__ = [
+    "SimulationError",
+    "InitializationError",
+    "InverseUnstableError",
+    "NotInvertibleError",
+]
 
 
 class SimulationError(RuntimeError):
@@ -20,3 +25,8 @@ class InitializationError(SimulationError):
 
 class InverseUnstableError(SimulationError):
     """The inverse model's internal (zero) dynamics are unstable: non-minimum phase."""
+
+
+class NotInvertibleError(SimulationError):
+    """A freed input has no effect on a prescribed output at a point of the run: the
+    system for the highest derivatives is singular there, and no inverse exists."""

@@ -81,10 +81,18 @@ class RootLayout:
     modes: int
     bounds: tuple[tuple[int, float, float], ...]
     extremes: tuple[tuple[int, float], ...]
+    #: Determinants of small torn loops (after the switching functions): where one
+    #: changes sign the loop is singular, and the run stops there to find out why.
+    singular: int = 0
+
+    @property
+    def stops(self) -> int:
+        """Roots that stop the integration: switching functions, then singular loops."""
+        return self.modes + self.singular
 
     @property
     def size(self) -> int:
-        return self.modes + len(self.bounds) + len(self.extremes)
+        return self.modes + self.singular + len(self.bounds) + len(self.extremes)
 
 
 class ModelFunctions:
@@ -109,6 +117,8 @@ class ModelFunctions:
         outputs = compiled.outputs(t, xt * x_s, zt * z_s, p)
         switching = compiled.switching(t, xt * x_s, zt * z_s, p)
         roots = [switching]
+        if layout.singular:
+            roots.append(compiled.singular_watch(t, xt, zt, p))
         if layout.bounds:
             values = ca.vertcat(*[s * outputs[i] for i, s, _ in layout.bounds])
             side = ca.DM([d for _, _, d in layout.bounds])

@@ -12,9 +12,10 @@ import itertools
 import numpy as np
 
 from backsim.compiler.codegen import CompiledModel
-from backsim.simulate.errors import InitializationError
+from backsim.simulate.diagnostics import lost_influence
+from backsim.simulate.errors import InitializationError, NotInvertibleError
 
-__all__ = ["initial_point", "consistent_start"]
+__all__ = ["initial_point", "consistent_start", "check_invertible"]
 
 #: The mode search at the start tries every setting of up to this many switches.
 MAX_EXHAUSTIVE_MODES = 6
@@ -45,6 +46,7 @@ def initial_point(
             vals = np.asarray(vals).ravel()
             if not np.all(np.isfinite(vals)):
                 bad = [n for n, v in zip(block.names, vals) if not np.isfinite(v)]
+                _refuse_if_singular(compiled, w, p_all, t0, xs0)
                 raise InitializationError(
                     f"initialization failed at t = {t0:g} s: {', '.join(bad)} cannot be "
                     "computed (division by zero or a function outside its domain) from:\n"
@@ -57,6 +59,7 @@ def initial_point(
         z = w[idx].copy()
         scale = np.asarray(block.nominal)
         ok = False
+        norm_start: float | None = None  # residual when the Jacobian was first singular
         r = np.asarray(block.function(z, w, p_all, t0, xs0, x_start)[0]).ravel()
         for _ in range(max_iter):
             r, jac, _ = block.function(z, w, p_all, t0, xs0, x_start)
@@ -65,9 +68,11 @@ def initial_point(
             if not np.all(np.isfinite(r)):
                 break
             try:
-                step = np.linalg.lstsq(jac, -r, rcond=None)[0]
+                step, _, rank, _ = np.linalg.lstsq(jac, -r, rcond=None)
             except np.linalg.LinAlgError:
                 break
+            if rank < len(z) and norm_start is None:
+                norm_start = max(np.linalg.norm(r), 1e-300)
             norm0 = np.linalg.norm(r)
             lam = 1.0
             while lam > 1e-6:
@@ -79,10 +84,14 @@ def initial_point(
             z = zn
             if np.all(np.abs(lam * step) <= tol * (np.abs(z) + scale)):
                 rn = np.asarray(block.function(z, w, p_all, t0, xs0, x_start)[0])
-                if np.all(np.isfinite(rn)):
+                # A singular block stalls at a least-squares point: converged only if
+                # the residual is gone, not merely the step.
+                stalled = norm_start is not None and np.linalg.norm(rn) > 1e-8 * norm_start
+                if np.all(np.isfinite(rn)) and not stalled:
                     ok = True
-                    break
+                break
         if not ok:
+            _refuse_if_singular(compiled, w, p_all, t0, xs0)
             last = _block_values(block, w, z)
             values = ", ".join(f"{n} = {v:.6g}" for n, v in zip(block.names, last))
             raise InitializationError(
@@ -98,6 +107,39 @@ def initial_point(
         if block.targets:
             w[list(block.targets)] = np.asarray(vals).ravel()
     return w
+
+
+def _refuse_if_singular(
+    compiled: CompiledModel, w: np.ndarray, p_all: np.ndarray, t0: float, xs0: np.ndarray
+) -> None:
+    """A failed block at a point where no inverse exists: say that, not the block.
+
+    (With switches, a failed block may only mean a wrong setting: the mode search of
+    :func:`consistent_start` goes on, and the start is checked once it succeeds.)
+    """
+    if compiled.sorted.model.flat.modes:
+        return
+    text = lost_influence(compiled, w, p_all, t0, xs0)
+    if text:
+        raise NotInvertibleError(f"the inverse cannot start: {text}", time=t0)
+
+
+def check_invertible(
+    compiled: CompiledModel, w: np.ndarray, p_all: np.ndarray, t0: float, xs0: np.ndarray
+) -> None:
+    """Refuse a consistent start at which the system Jacobian is singular.
+
+    Not where it is singular only because a switch is off (a valve in its dead band at
+    rest needs no flow): the run starts, and stops with a message if the switch stays
+    off when the motion needs it.
+    """
+    text = lost_influence(compiled, w, p_all, t0, xs0)
+    if text:
+        on = np.array(p_all, dtype=float)
+        on[compiled.n_parameters + 1 :] = 1.0
+        if len(on) > compiled.n_parameters + 1 and not lost_influence(compiled, w, on, t0, xs0):
+            return
+        raise NotInvertibleError(f"the inverse cannot start: {text}", time=t0)
 
 
 def consistent_start(

@@ -26,10 +26,20 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from backsim.simulate.capture import captured_output
-from backsim.simulate.diagnostics import Point, diagnosis, health, limits_broken, zero_dynamics
-from backsim.simulate.errors import InitializationError, SimulationError
+from backsim.simulate.diagnostics import (
+    RUN_RANK_TOL,
+    Point,
+    diagnosis,
+    health,
+    limits_broken,
+    lost_influence,
+    row_sizes,
+    switched_off,
+    zero_dynamics,
+)
+from backsim.simulate.errors import InitializationError, NotInvertibleError, SimulationError
 from backsim.simulate.functions import TINY
-from backsim.simulate.initialize import consistent_start, initial_point
+from backsim.simulate.initialize import check_invertible, consistent_start, initial_point
 
 if TYPE_CHECKING:
     from backsim.simulate.simulator import Simulator
@@ -77,6 +87,7 @@ class Run:
         self.roots = 0
         self.last_values: np.ndarray | None = None
         self.health0: dict[str, float] = {}
+        self.jacobian_rows0: np.ndarray | None = None  # system Jacobian row sizes at t0
         self._pending: list[tuple[float, np.ndarray]] = []
         self._pending_roots: list[tuple[float, np.ndarray]] = []
         self._outputs_recorded = 0
@@ -131,6 +142,8 @@ class Run:
         w, self.modes = consistent_start(
             c, self.p, t0, self.t_seg, sim.signal_x0, x_start, sim.functions.init_blocks
         )
+        check_invertible(c, w, self.p_all(), t0, sim.signal_x0)
+        self.jacobian_rows0 = row_sizes(c, w, self.p_all(), t0, sim.signal_x0)
         x = np.concatenate([w[list(c.init_state_pos)], sim.signal_x0])
         if x.size == 0:
             x = np.zeros(1)
@@ -148,6 +161,7 @@ class Run:
         sim = self.sim
         targets = sim.grid.segments[k]
         n_modes = len(self.modes)
+        n_stop = sim.functions.layout.stops
         # A bounded number of output points per call: the work limits, the wall-clock
         # guard and Ctrl-C are checked between calls.
         chunk = ZERO_DYNAMICS_EVERY if self._watch_zero_dynamics() else TARGETS_PER_CALL
@@ -167,7 +181,7 @@ class Run:
                     self._pending.append((float(targets[i]), y.copy()))
                 i += 1
                 continue
-            out = sim.solver.advance(targets[i : i + chunk], b, n_modes, ROOT_FLOOD)
+            out = sim.solver.advance(targets[i : i + chunk], b, n_stop, ROOT_FLOOD)
             n_reached = out.reached.shape[1]
             for j in range(n_reached):
                 self._pending.append((float(targets[i + j]), out.reached[:, j].copy()))
@@ -186,6 +200,9 @@ class Run:
                     self._check_zero_dynamics(t_last, y)
                 continue
             if out.status == "switch":
+                if np.any(out.roots_info[-1, n_modes:n_stop] != 0):
+                    self._singular_loop(out.t, out.y)
+                    continue
                 crossed = out.roots_info[-1, :n_modes]
                 new = np.where(crossed > 0, 1.0, np.where(crossed < 0, 0.0, self.modes))
                 if np.array_equal(new, self.modes):
@@ -236,7 +253,7 @@ class Run:
         p_all = self.p_all()
         loose.set_parameters(p_all, self.bounds)
         loose.start(t, y, self.sim.functions.restart_derivative(t, y, p_all))
-        out = loose.advance(np.array([target]), b, len(self.modes), ROOT_FLOOD)
+        out = loose.advance(np.array([target]), b, len(self.modes), ROOT_FLOOD)  # no stops
         if len(out.roots_t):
             self._critical_columns(out.roots_t, out.roots_y)
         if out.status != "done":
@@ -438,11 +455,44 @@ class Run:
                 time=t,
             )
 
+    def _singular_loop(self, t: float, y: np.ndarray) -> None:
+        """A torn loop's determinant changed sign at ``t``: stop if the freed inputs lose
+        their influence there (no inverse); else the loop only passed a point where its
+        tearing is singular and the integration goes on."""
+        lost = self._lost_influence(t, y, exact=True)
+        if not lost:
+            return
+        self._pending.append((t, y.copy()))
+        self._flush()
+        raise NotInvertibleError(
+            f"the run stops at t = {t:.6g} s: {lost} Results up to t = {t:.6g} s are kept.",
+            time=t,
+        )
+
+    def _lost_influence(self, t: float, y: np.ndarray, exact: bool = False) -> str:
+        """The freed input that lost its influence at ``(t, y)``, in words ("" if none)."""
+        c = self.c
+        x, z = self.split(y)
+        xu, zu = x * c.x_scale, z * c.z_scale
+        with np.errstate(all="ignore"):
+            try:
+                out = np.asarray(c.outputs(t, xu, zu, self.p_all())).ravel()
+            except RuntimeError:
+                return ""
+        w = out[c.init_from_outputs]
+        xs = xu[c.n_model_states :]
+        tol = 1e-4 if exact else RUN_RANK_TOL  # at a located root the matrix is singular
+        return lost_influence(c, w, self.p_all(), t, xs, tol, self.jacobian_rows0)
+
     def _fail(
         self, t_last: float, t_target: float, reason: str, t_fail: float, y_fail: np.ndarray
     ) -> None:
         point = self.point(t_fail, y_fail)
-        where = diagnosis(self.c, point, self.health0)
+        lost = self._lost_influence(t_fail, y_fail)
+        if lost:
+            where = f" There, {lost}" + switched_off(self.c, point.modes)
+        else:
+            where = diagnosis(self.c, point, self.health0)
         broken = ""
         if self.last_values is not None:
             params = dict(zip(self.c.parameter_names, self.p.tolist()))
@@ -460,9 +510,12 @@ class Run:
                 " Try a looser tolerance (rtol/atol), better start values, or a filter of "
                 "lower cut-off frequency on the prescribed signals."
             )
-        raise SimulationError(
+        # Where no inverse exists the failure is a property of the duty cycle, at the
+        # point the integrator reached (not at the last output point).
+        error = NotInvertibleError if lost else SimulationError
+        raise error(
             f"the integrator failed between t = {t_last:.6g} s and {t_target:.6g} s "
             f"(reached t = {t_fail:.6g} s): {reason.rstrip('. ')}.{where}{broken}{values}{hint} "
             f"Results up to t = {t_last:.6g} s are kept.",
-            time=t_last,
+            time=t_fail if lost else t_last,
         )

@@ -79,6 +79,7 @@ class Simulator:
                 (*self._names[v], 1.0 if side == "lower" else -1.0) for v, side, _ in self.bounds
             ),
             extremes=tuple(zip(self.watched_index.tolist(), self.watched_sign.tolist())),
+            singular=len(compiled.singular_watch_labels),
         )
         self.functions = ModelFunctions(compiled, layout)
         self._library = None

@@ -1,0 +1,313 @@
+"""Pass 4b: conversion of cancellations (Tan, Nedialkov and Pryce 2017).
+
+Pantelides' algorithm (pass 4) decides by structure: it stops differentiating as soon as
+every equation can be matched to a highest derivative. That is right only if the
+*system Jacobian* ``J[i, j] = d f_i^(c_i) / d x_j^(d_j)`` (each original equation ``f_i``
+at its highest differentiated form ``c_i``, each unknown ``x_j`` at its highest derivative
+``d_j``) is non-singular. When the highest-order parts of some equations cancel, as in
+``x1' = x2 + u``, ``x2' = -x1 - u``, ``y = x1 + x2`` (``u`` drops out of ``y'``), ``J`` is
+singular for every value of the variables although it is structurally regular, and the
+index, the relative degrees and the states found are wrong.
+
+This pass checks ``J`` at random points (:mod:`backsim.compiler.sampling`). If it is
+singular at all of them, it applies the *linear-combination method*: a vector ``u`` with
+``u^T J = 0`` (constant, or solved symbolically) combines the equations of its support
+``I``; with ``c = min c_i`` over ``I`` and ``l`` in ``I`` with ``c_l = c``, equation ``f_l``
+is replaced by::
+
+    f_l_new = sum_{i in I} u_i * d^(c_i - c)/dt^(c_i - c) f_i        (TNP 2017, sec. 4)
+
+whose highest-order terms cancel; the cancelled derivatives are removed from it (they
+have a zero coefficient identically), and Pantelides runs again on the converted system.
+Because ``u_l`` is a non-zero constant and the other ``f_i`` hold for all times, the
+converted system has the same solutions. The user's equations are not touched: only the
+equation list the passes work on.
+
+References: G. Tan, N. S. Nedialkov, J. D. Pryce, "Conversion methods for improving
+structural analysis of differential-algebraic equation systems", BIT Numerical
+Mathematics 57 (2017) 845-865; J. D. Pryce, "A simple structural analysis method for
+DAEs", BIT 41 (2001).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from fractions import Fraction
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+
+from backsim.compiler.errors import StructuralError
+from backsim.compiler.ir import EquationInfo, FlatModel, Node, ReducedModel
+from backsim.compiler.pantelides import reduce_index
+from backsim.compiler.sampling import (
+    evaluate,
+    node_scale,
+    numerical_rank,
+    random_points,
+    start_point,
+)
+from backsim.compiler.symbols import SymbolTable
+
+__all__ = ["Cancellation", "SystemJacobian", "system_jacobian", "convert_cancellations"]
+
+#: Default limit on conversions per model (each removes one cancellation).
+MAX_CONVERSIONS = 20
+
+
+@dataclass(frozen=True)
+class Cancellation:
+    """One conversion: which equation was replaced by which combination, and why."""
+
+    replaced: str  # description of the replaced equation
+    combination: str  # the new equation, as a combination of the old ones
+    cancelled: tuple[str, ...]  # highest derivatives whose coefficients cancel
+
+    @property
+    def message(self) -> str:
+        return (
+            f"cancellation: {', '.join(self.cancelled)} cancel in {self.combination}; "
+            f"the structure alone would have kept [{self.replaced}] and found too few "
+            "differentiations. That combination replaces it (same solutions), and the "
+            "index and relative degrees are those after the conversion."
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class SystemJacobian:
+    """``J = d F / d X``: each original equation at its highest differentiated form
+    (rows, indices into ``reduced.equations``) by each unknown at its highest derivative
+    (columns)."""
+
+    rows: tuple[int, ...]
+    columns: tuple[Node, ...]
+    matrix: ca.SX
+    orders: tuple[int, ...]  # c_i: differentiations of each row's original equation
+
+
+def system_jacobian(reduced: ReducedModel) -> SystemJacobian:
+    """The system Jacobian of a reduced model (Pryce 2001, eq. 2.4)."""
+    table = SymbolTable(reduced.flat)
+    rows = []
+    for i in range(len(reduced.differentiations)):
+        e = i
+        while reduced.derivative_of[e] >= 0:
+            e = reduced.derivative_of[e]
+        rows.append(e)
+    columns = tuple(sorted((v, h) for v, h in reduced.highest.items()))
+    residuals = ca.vertcat(*[reduced.equations[e].residual for e in rows])
+    x = ca.vertcat(*[table.symbol(n) for n in columns]) if columns else ca.SX(0, 1)
+    return SystemJacobian(
+        rows=tuple(rows),
+        columns=columns,
+        matrix=ca.jacobian(residuals, x),
+        orders=tuple(reduced.differentiations),
+    )
+
+
+def convert_cancellations(
+    flat: FlatModel, *, t0: float = 0.0, max_conversions: int = MAX_CONVERSIONS
+) -> tuple[ReducedModel, tuple[Cancellation, ...]]:
+    """Pantelides, checked numerically, with linear-combination conversions.
+
+    Parameters
+    ----------
+    flat:
+        The structurally checked flat model (pass 3).
+    t0:
+        Start time (where known signals are evaluated for the sample points).
+    max_conversions:
+        How many cancellations to remove at most; each conversion lowers the number of
+        differentiations the structure asks for, so a regular model needs few.
+
+    Returns
+    -------
+    The reduced model of the converted system and the conversions applied (empty for a
+    model without cancellations: then the result is exactly :func:`reduce_index`'s).
+
+    Raises
+    ------
+    StructuralError
+        The system Jacobian is singular at every sample point and no conversion removes
+        it, or ``max_conversions`` were not enough.
+    """
+    done: list[Cancellation] = []
+    while True:
+        reduced = reduce_index(flat)
+        sj = system_jacobian(reduced)
+        if not sj.rows or len(sj.rows) != len(sj.columns):
+            return reduced, tuple(done)
+        base = start_point(reduced, t0)
+        sampled = random_points(reduced, base, n=4)
+        finite = [
+            (m, p)
+            for m, p in zip(evaluate(sj.matrix, sampled, "system_jacobian"), sampled)
+            if np.all(np.isfinite(m))
+        ]
+        if len(finite) < 2:
+            return reduced, tuple(done)  # no finite sample: left to the run-time checks
+        values, points = [m for m, _ in finite], [p for _, p in finite]
+        scale = node_scale(reduced, sj.columns)
+        if any(numerical_rank(m, scale)[0] == len(sj.rows) for m in values):
+            return reduced, tuple(done)
+        if len(done) >= max_conversions:
+            raise StructuralError(
+                f"the model still has a cancellation after {len(done)} conversions "
+                "(convert_cancellations(max_conversions=...) raises the limit):\n"
+                + "\n".join(f"  - {c.message}" for c in done),
+                equations=tuple(reduced.equations[e].description for e in sj.rows),
+            )
+        flat, conversion = _convert(reduced, sj, values, points)
+        done.append(conversion)
+
+
+def _convert(
+    reduced: ReducedModel,
+    sj: SystemJacobian,
+    values: list[np.ndarray],
+    points: list[dict[str, float]],
+) -> tuple[FlatModel, Cancellation]:
+    flat = reduced.flat
+    table = SymbolTable(flat)
+    scale = node_scale(reduced, sj.columns)
+    u = _constant_null_vector(values, scale)
+    if u is None:
+        coefficients, support = _symbolic_null_vector(sj, values, scale)
+    else:
+        support = [i for i in range(len(sj.rows)) if u[i] != 0.0]
+        coefficients = [ca.SX(float(u[i])) for i in support]
+    c = min(sj.orders[i] for i in support)
+    ties = [i for i in support if sj.orders[i] == c]
+    # The replaced equation keeps a constant, non-zero coefficient (equivalence).
+    weight = {i: _constant(coefficients[support.index(i)]) for i in ties}
+    constant_ties = [i for i in ties if weight[i] != 0.0]
+    if not constant_ties:
+        raise _unconvertible(reduced, sj, support)
+    l_row = max(constant_ties, key=lambda i: abs(weight[i]))
+
+    derived = []
+    terms = []
+    for i, coef in zip(support, coefficients):
+        residual = flat.equations[i].residual
+        for _ in range(sj.orders[i] - c):
+            residual = table.time_derivative(residual, flat.time)
+        derived.append(coef * residual)
+        terms.append(_term(coef, sj.orders[i] - c, flat.equations[i].description))
+    combination = ca.SX(0)
+    for part in derived:
+        combination = combination + part
+    # Remove every node whose coefficient vanishes identically (the cancelled ones).
+    cancelled: list[str] = []
+    for node in sorted(table.nodes_in(combination)):
+        sym = table.symbol(node)
+        grads = evaluate(ca.jacobian(combination, sym), points, "cancelled")
+        size = max(
+            (
+                float(np.max(np.abs(g)))
+                for part in derived
+                for g in evaluate(ca.jacobian(part, sym), points, "part")
+                if np.all(np.isfinite(g))
+            ),
+            default=0.0,
+        )
+        if all(np.all(np.isfinite(g)) and np.max(np.abs(g)) <= 1e-10 * size for g in grads):
+            combination = ca.substitute(combination, sym, ca.SX(0))
+            if node in sj.columns:
+                cancelled.append(flat.node_name(node))
+    combination = ca.simplify(combination)
+    if not cancelled:
+        raise _unconvertible(reduced, sj, support)
+    old = flat.equations[l_row]
+    label = " + ".join(terms)
+    new = EquationInfo(combination, label, old.component, l_row, 0)
+    equations = list(flat.equations)
+    equations[l_row] = new
+    converted = replace(flat, symbols=table.frozen(), equations=tuple(equations))
+    return converted, Cancellation(old.description, label, tuple(cancelled))
+
+
+def _constant_null_vector(values: list[np.ndarray], scale: np.ndarray) -> np.ndarray | None:
+    """A left null vector that is the same at every sample point, or None."""
+    vectors = []
+    for m in values:
+        _, left, _ = numerical_rank(m, scale)
+        if left.shape[1] == 0:
+            return None
+        # A canonical basis vector: pivot on the largest entries of the first point.
+        vectors.append(left)
+    first = vectors[0]
+    k = first.shape[1]
+    # Rows on which the null space is independent (column-pivoted QR of its transpose).
+    _, _, piv = scipy.linalg.qr(first.T, pivoting=True, mode="economic")
+    pivots = sorted(int(i) for i in piv[:k])
+    canon = []
+    for basis in vectors:
+        block = basis[pivots, :]
+        if abs(np.linalg.det(block)) < 1e-14:
+            return None
+        canon.append((basis @ np.linalg.solve(block, np.eye(k)))[:, 0])
+    ref = canon[0]
+    if any(np.max(np.abs(v - ref)) > 1e-7 * np.max(np.abs(ref)) for v in canon[1:]):
+        return None
+    out = ref / ref[np.argmax(np.abs(ref))]
+    out[np.abs(out) < 1e-9] = 0.0
+    return np.array([_snap(x) for x in out])
+
+
+def _snap(x: float) -> float:
+    """A coefficient that is a simple fraction to 1e-10 is taken exactly."""
+    f = Fraction(x).limit_denominator(1000)
+    return float(f) if abs(float(f) - x) <= 1e-10 * max(1.0, abs(x)) else x
+
+
+def _symbolic_null_vector(
+    sj: SystemJacobian, values: list[np.ndarray], scale: np.ndarray
+) -> tuple[list[ca.SX], list[int]]:
+    """``u`` with ``u^T J = 0`` solved symbolically on the support found numerically."""
+    _, left, _ = numerical_rank(values[0], scale)
+    w = left[:, 0]
+    support = [i for i in range(len(w)) if abs(w[i]) > 1e-9 * np.max(np.abs(w))]
+    lead = max(support, key=lambda i: (-sj.orders[i], abs(w[i])))
+    rest = [i for i in support if i != lead]
+    if not rest:
+        return [ca.SX(1.0)], [lead]
+    # Columns on which the other rows are independent (column-pivoted QR).
+    j_rest = values[0][rest, :] * scale
+    _, _, piv = scipy.linalg.qr(j_rest, pivoting=True, mode="economic")
+    cols = sorted(int(j) for j in piv[: len(rest)])
+    a = sj.matrix[rest, cols]
+    b = sj.matrix[lead, cols]
+    ur = ca.solve(a.T, -b.T)
+    coefficients = []
+    for i in support:
+        coefficients.append(ca.SX(1.0) if i == lead else ur[rest.index(i)])
+    return coefficients, support
+
+
+def _constant(coef: ca.SX) -> float:
+    return float(ca.evalf(coef)) if coef.is_constant() else 0.0
+
+
+def _term(coef: ca.SX, order: int, description: str) -> str:
+    c = str(float(ca.evalf(coef))) if coef.is_constant() else f"({coef})"
+    c = c[:-2] if c.endswith(".0") else c
+    head = "" if c == "1" else ("-" if c == "-1" else f"{c}*")
+    der = "" if order == 0 else ("d/dt " if order == 1 else f"d^{order}/dt^{order} ")
+    return f"{head}{der}[{description}]"
+
+
+def _unconvertible(
+    reduced: ReducedModel, sj: SystemJacobian, support: list[int]
+) -> StructuralError:
+    flat = reduced.flat
+    eqs = tuple(reduced.equations[sj.rows[i]].description for i in support)
+    return StructuralError(
+        "the highest derivatives of these equations are linearly dependent for every value "
+        "of the variables (a cancellation), and no linear combination removes it:\n"
+        + "\n".join(f"  - {e}" for e in eqs)
+        + "\nRewrite one of them without the dependent part (e.g. replace it by a "
+        "combination in which the highest derivatives cancel).",
+        equations=eqs,
+        variables=tuple(flat.node_name(n) for n in sj.columns),
+    )

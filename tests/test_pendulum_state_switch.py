@@ -1,0 +1,166 @@
+"""Index-3 pendulum in Cartesian coordinates on paths where one state set cannot serve.
+
+(a) released at rest at 120 degrees from the downward vertical: it swings between +-120
+degrees, through the horizontal (y = 0, where y cannot determine x) four times a period;
+(b) started at the bottom with 1.2 times the speed 2 sqrt(g L) that just reaches the top: it
+loops, through every angle, so neither x nor y serves as a state throughout.
+
+Truth: the minimal-coordinate equation theta'' = -(g/L) sin(theta), integrated by SciPy's
+DOP853 at rtol = atol = 1e-12; x = L sin(theta), y = -L cos(theta). The reference is checked
+by its energy and against a looser tolerance.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Mapping
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import backsim as bs
+
+L, G, M = 1.0, 9.81, 1.0
+T_END = 10.0
+THETA_SWING = math.radians(120)
+V_LOOP = 1.2 * 2 * math.sqrt(G * L)
+#: name -> (theta0 [rad], theta'0 [rad/s])
+CASES = {"swing": (THETA_SWING, 0.0), "loop": (0.0, V_LOOP / L), "small": (math.radians(40), 0.0)}
+
+
+class Pendulum(bs.Component):
+    """As in test_pendulum.py; x and vx fixed, y and vy follow (y's start picks the branch)."""
+
+    def __init__(self, theta0: float, omega0: float, name: str = "pendulum"):
+        super().__init__(name)
+        x0, y0 = L * math.sin(theta0), -L * math.cos(theta0)
+        vx0, vy0 = L * math.cos(theta0) * omega0, L * math.sin(theta0) * omega0
+        self.x = self.variable("x", start=x0, fixed=True, unit="m")
+        self.y = self.variable("y", start=y0, unit="m")
+        self.vx = self.variable("vx", start=vx0, fixed=True, unit="m/s")
+        self.vy = self.variable("vy", start=vy0, unit="m/s")
+        self.lam = self.variable("lam", start=10.0, unit="N/m")
+        length = self.parameter("L", L, unit="m")
+        g = self.parameter("g", G, unit="m/s^2")
+        m = self.parameter("m", M, unit="kg")
+        d = bs.der
+        self.equations(
+            d(self.x) == self.vx,
+            d(self.y) == self.vy,
+            m * d(self.vx) == -self.lam * self.x,
+            m * d(self.vy) == -self.lam * self.y - m * g,
+            (self.x**2 + self.y**2 == length**2).named("length constraint"),
+        )
+
+
+def pendulum_reference(
+    t: np.ndarray, theta0: float, omega0: float, rtol: float = 1e-12
+) -> tuple[np.ndarray, np.ndarray]:
+    """theta and theta' at times ``t`` (sorted, repeats allowed)."""
+    grid, back = np.unique(t, return_inverse=True)
+    sol = solve_ivp(
+        lambda _, s: [s[1], -G / L * math.sin(s[0])],
+        (0.0, grid[-1]),
+        [theta0, omega0],
+        t_eval=grid,
+        rtol=rtol,
+        atol=rtol,
+        method="DOP853",
+    )
+    assert sol.success, sol.message
+    return sol.y[0][back], sol.y[1][back]
+
+
+@pytest.mark.parametrize("case", ["swing", "loop"])
+def test_reference_is_accurate(case: str):
+    t = np.linspace(0.0, T_END, 2001)
+    theta, omega = pendulum_reference(t, *CASES[case])
+    energy = 0.5 * L**2 * omega**2 - G * L * np.cos(theta)  # per unit mass
+    assert np.max(np.abs(energy - energy[0])) < 1e-9 * abs(energy[0])
+    loose, _ = pendulum_reference(t, *CASES[case], rtol=1e-10)
+    assert np.max(np.abs(loose - theta)) < 1e-7
+    x, y = L * np.sin(theta), -L * np.cos(theta)
+    if case == "swing":  # between +-120 degrees, above the horizontal on both sides
+        assert abs(np.max(np.abs(theta)) - THETA_SWING) < 1e-9
+        assert np.max(y) > 0.49 and np.sum(np.diff(np.sign(y)) != 0) >= 8
+        assert np.sum(np.diff(np.sign(x)) != 0) >= 4
+    else:  # monotonic, through 9 full turns
+        assert np.all(np.diff(theta) > 0) and theta[-1] > 8 * 2 * math.pi
+
+
+@functools.cache
+def _run(case: str, output_step: float) -> bs.Result:
+    sim = bs.build(
+        bs.Model(Pendulum(*CASES[case])),
+        T_END,
+        output_step=output_step,
+        rtol=1e-10,
+        atol=1e-12,
+        init="start",
+    )
+    assert len(sim.compilation.report()["states"]) == 2
+    return sim.run()
+
+
+#: Open part of issue 9 (item 4): the dummy derivatives are chosen once, at the start;
+#: these runs need another choice where the pendulum passes the horizontal. Today they
+#: stop with an error (never a wrong result); strict: a fix makes them pass and fail here.
+NOT_YET = pytest.mark.xfail(
+    strict=True,
+    raises=bs.SimulationError,
+    reason="dynamic state selection during a run is not implemented (issue 9, item 4)",
+)
+
+
+@pytest.mark.parametrize(
+    "case", [pytest.param("swing", marks=NOT_YET), pytest.param("loop", marks=NOT_YET), "small"]
+)
+def test_pendulum_matches_minimal_coordinates(case: str):
+    res = _run(case, 1e-2)
+    assert res.complete, res.message
+    assert abs(res.time[-1] - T_END) < 1e-12
+    theta, _ = pendulum_reference(res.time, *CASES[case])
+    x_ref, y_ref = L * np.sin(theta), -L * np.cos(theta)
+    err_x, err_y = np.max(np.abs(res["x"] - x_ref)), np.max(np.abs(res["y"] - y_ref))
+    assert err_x < 1e-6 and err_y < 1e-6, f"max error x {err_x:.3g}, y {err_y:.3g}"
+    assert np.max(np.abs(res["x"] ** 2 + res["y"] ** 2 - L**2)) < 1e-8
+    if case == "loop":  # the angle of the result itself rises through many turns
+        angle = np.unwrap(np.arctan2(res["x"], -res["y"]))
+        assert np.all(np.diff(angle) >= 0) and angle[-1] > 8 * 2 * math.pi
+
+
+@NOT_YET
+@pytest.mark.parametrize("case", ["swing", "loop"])
+def test_state_switches_are_reported(case: str):
+    res = _run(case, 1e-2)
+    switches = res.stats.get("state_switches")
+    assert switches, f"no state switches reported (stats keys: {sorted(res.stats)})"
+    assert isinstance(switches, list | tuple)
+    assert all(isinstance(s, Mapping) and "time" in s for s in switches), switches
+    times = [float(s["time"]) for s in switches]
+    assert all(0.0 <= t <= T_END for t in times) and times == sorted(times)
+    # The swing passes the horizontal 4 times a period (~2.7 s): at least 4 switches in 10 s.
+    assert len(times) >= 4
+
+
+def test_small_swing_needs_no_state_switch():
+    res = _run("small", 1e-2)
+    assert res.complete, res.message
+    assert not res.stats.get("state_switches")
+
+
+@NOT_YET
+@pytest.mark.parametrize("case", ["swing", "loop"])
+def test_coarse_output_step_agrees_with_fine(case: str):
+    fine, coarse = _run(case, 1e-2), _run(case, 0.5)
+    assert coarse.complete, coarse.message
+    shared = np.linspace(0.0, T_END, 21)  # on both output grids
+    i = [int(np.argmin(np.abs(fine.time - t))) for t in shared]
+    j = [int(np.argmin(np.abs(coarse.time - t))) for t in shared]
+    assert np.max(np.abs(fine.time[i] - shared)) < 1e-12
+    assert np.max(np.abs(coarse.time[j] - shared)) < 1e-12
+    for name in ("x", "y"):
+        err = np.max(np.abs(fine[name][i] - coarse[name][j]))
+        assert err < 1e-6, f"{name}: fine vs coarse {err:.3g}"

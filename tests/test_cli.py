@@ -115,8 +115,10 @@ def test_check_shows_the_structure_without_simulating(tmp_path: Path) -> None:
     assert code == 0
     assert "states of the inverse model" in stdout
     lines = {line.split()[0]: line.split() for line in stdout.splitlines() if line.strip()}
-    assert lines["x_p"][1:3] == ["5", "6"]  # differentiated 5 times, the filter supplies 6
-    assert lines["F_ext"][1:3] == ["3", "5"]
+    # differentiated 5 times, relative degree 5 (paper: spool 2, pressure 1, mass 2), the
+    # filter supplies 6; the load force is a given input (no relative degree).
+    assert lines["x_p"][1:4] == ["5", "5", "6"]
+    assert lines["F_ext"][1:4] == ["3", "-", "5"]
     assert "algebraic loops (3)" in stdout
     assert "x_V" in stdout and "tear variables" in stdout
 

@@ -14,7 +14,7 @@ from collections.abc import Mapping
 import networkx as nx
 
 from backsim.compiler.errors import StructuralError
-from backsim.compiler.intervals import EVERYTHING, Interval, bounds, intersect
+from backsim.compiler.intervals import Interval, Ranges
 from backsim.compiler.ir import Block, EquationInfo, FlatModel, IndexOneModel, Node, SortedModel
 from backsim.compiler.structure import maximum_matching
 from backsim.compiler.symbols import SymbolTable
@@ -79,16 +79,15 @@ def sort_equations(
         ) from None
     safe = frozenset(table.parameters)
     risky = table.risky_names()
-    ranges = dict(declared)
+    ranges = Ranges(declared)
     blocks = []
     for eq_idx, var_idx in parts:
         nodes = [unknowns[j] for j in var_idx]
         residuals = [equations[i].residual for i in eq_idx]
         syms = [table.symbol(n) for n in nodes]
         solved, tears, res_idx = tear(residuals, syms, safe, risky, ranges)
-        for _, j, expr in solved:  # computed ranges, for the pivots of later blocks
-            name = syms[j].name()
-            ranges[name] = intersect(ranges.get(name, EVERYTHING), bounds(expr, ranges))
+        for _, j, expr in solved:  # ranges of later pivots, computed when asked for
+            ranges.define(syms[j].name(), expr)
         blocks.append(
             Block(
                 equations=tuple(eq_idx),

@@ -15,7 +15,7 @@ from collections.abc import Mapping
 
 import casadi as ca
 
-__all__ = ["Interval", "bounds", "excludes_zero", "intersect", "EVERYTHING"]
+__all__ = ["Interval", "Ranges", "bounds", "excludes_zero", "intersect", "EVERYTHING"]
 
 Interval = tuple[float, float]
 EVERYTHING: Interval = (-math.inf, math.inf)
@@ -30,6 +30,42 @@ def excludes_zero(expr: ca.SX, known: Mapping[str, Interval]) -> bool:
     return lo > 0.0 or hi < 0.0
 
 
+class Ranges(Mapping[str, Interval]):
+    """Intervals of symbols: given ones, and defined ones (an unknown solved explicitly,
+    ``x = expr``) whose interval is computed from ``expr`` only when first asked for."""
+
+    def __init__(self, given: Mapping[str, Interval]):
+        self._given = dict(given)
+        self._defined: dict[str, ca.SX] = {}
+        self._busy: set[str] = set()
+
+    def define(self, name: str, expr: ca.SX) -> None:
+        self._defined[name] = expr
+
+    def __getitem__(self, name: str) -> Interval:
+        expr = self._defined.pop(name, None)
+        if expr is not None and name not in self._busy:
+            self._busy.add(name)
+            try:
+                own = bounds(expr, self)
+            finally:
+                self._busy.discard(name)
+            self._given[name] = intersect(self._given.get(name, EVERYTHING), own)
+        return self._given[name]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._given or name in self._defined
+
+    def get(self, name: str, default=None):  # type: ignore[no-untyped-def,override]
+        return self[name] if name in self else default
+
+    def __iter__(self):  # type: ignore[no-untyped-def]
+        return iter({*self._given, *self._defined})
+
+    def __len__(self) -> int:
+        return len({*self._given, *self._defined})
+
+
 def intersect(a: Interval, b: Interval) -> Interval:
     """The common part of two intervals (``b`` alone if they do not meet: the bounds of
     an expression win over a declared range the model breaks)."""
@@ -40,21 +76,30 @@ def intersect(a: Interval, b: Interval) -> Interval:
 def bounds(expr: ca.SX, known: Mapping[str, Interval]) -> Interval:
     """An interval that contains every value of the scalar ``expr``."""
     try:
-        return _walk(expr, known, 0)
+        return _walk(expr, known, 0, {})
     except (RecursionError, ValueError, OverflowError, ZeroDivisionError):
         return EVERYTHING
 
 
-def _walk(e: ca.SX, known: Mapping[str, Interval], depth: int) -> Interval:
+def _walk(e: ca.SX, known: Mapping[str, Interval], depth: int, memo: dict) -> Interval:
     if depth > MAX_DEPTH:
         return EVERYTHING
+    key = e.element_hash()  # shared subexpressions are bounded once
+    hit = memo.get(key)
+    if hit is not None:
+        return hit
+    memo[key] = out = _node(e, known, depth, memo)
+    return out
+
+
+def _node(e: ca.SX, known: Mapping[str, Interval], depth: int, memo: dict) -> Interval:
     if e.is_constant():
-        v = float(ca.evalf(e))
+        v = float(e)
         return (v, v)
     if e.is_symbolic():
         return known.get(e.name(), EVERYTHING)
     op = e.op()
-    args = [_walk(e.dep(i), known, depth + 1) for i in range(e.n_dep())]
+    args = [_walk(e.dep(i), known, depth + 1, memo) for i in range(e.n_dep())]
     rule = _RULES.get(op)
     if rule is None:
         return EVERYTHING

@@ -135,3 +135,39 @@ def test_models_without_cancellation_are_not_converted() -> None:
     report = bs.build(model, 1.0).compilation.report()
     assert report["cancellations"] == []
     assert report["differentiated"]["y"]["relative_degree"] == 2
+
+
+class VaryingCancellation(bs.Component):
+    """``x1' = x2 + b u``, ``x2' = -x1 - u``, ``y = x1 + b x2``, ``b = 2 + sin(x3)``,
+    ``x3' = 1``: ``y' = x2 - b x1 + b' x2`` (u cancels with the variable weights
+    (1, b, 1, b' x2)); in ``y''`` u has the coefficient ``-(1 + b') - b^2 <= -1``."""
+
+    def __init__(self) -> None:
+        super().__init__("plant")
+        self.u = self.input("u")
+        self.y = self.output("y")
+        x1, x2 = self.variable("x1"), self.variable("x2")
+        x3 = self.variable("x3", fixed=True)
+        b = 2 + bs.sin(x3)
+        self.equations(
+            d(x1) == x2 + b * self.u,
+            d(x2) == -x1 - self.u,
+            self.y == x1 + b * x2,
+            d(x3) == 1,
+        )
+
+
+def test_cancellation_with_variable_weights_gives_the_true_relative_degree() -> None:
+    from backsim.library.signals import Spline
+
+    reference = Filter(Step(1.0, start_time=0.2), order=3, f_cut=1.0)
+    backward = bs.Model(VaryingCancellation()).prescribe("y", reference)
+    sim = bs.build(backward, 3.0, output_step=1e-3, init="start", rtol=1e-10, atol=1e-12)
+    report = sim.compilation.report()
+    assert report["differentiated"]["y"]["relative_degree"] == 2
+    assert report["cancellations"] and "u" in report["cancellations"][0]["cancelled"]
+    res = sim.run()
+    # Independent check: the computed u drives the plant forward onto the prescribed y.
+    forward = bs.Model(VaryingCancellation()).prescribe("u", Spline.from_result(res, "u"))
+    fwd = bs.simulate(forward, 3.0, output_step=1e-3, init="start", rtol=1e-10, atol=1e-12)
+    assert np.max(np.abs(fwd["y"] - res["y"])) < 1e-6

@@ -98,3 +98,23 @@ def test_a_pivot_that_can_vanish_is_not_a_divisor() -> None:
     assert not excludes_zero(1.7e9 * (1 - ca.exp(-0.4 - 2e-7 * p)), {})
     lo, hi = bounds(ca.cos(phi) + 2, {"phi": (-1.0, 1.0)})
     assert lo == pytest.approx(np.cos(1.0) + 2) and hi == pytest.approx(3.0)
+
+
+class Oscillator(bs.Component):
+    def __init__(self) -> None:
+        super().__init__("osc")
+        x = self.variable("x", start=1.0, fixed=True)
+        v = self.variable("v")
+        m = self.parameter("m", 2.0)
+        self.equations(d(x) == v, m * d(v) == -x)
+
+
+def test_a_divisor_made_of_parameters_is_checked_with_the_values_of_the_run() -> None:
+    sim = bs.build(bs.Model(Oscillator()), 1.0, init="start")
+    # x'' = -x/m: x(1) = cos(1/sqrt(m)) from rest at 1.
+    assert sim.run()["x"][-1] == pytest.approx(np.cos(1 / np.sqrt(2.0)), abs=1e-6)
+    with pytest.raises(bs.SimulationError) as err:
+        sim.run({"m": 0.0})
+    text = str(err.value)
+    assert "der(v) is solved from" in text and "dividing by m" in text and "m = 0" in text
+    assert sim.run({"m": 4.0})["x"][-1] == pytest.approx(np.cos(0.5), abs=1e-6)

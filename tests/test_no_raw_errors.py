@@ -12,7 +12,8 @@ everywhere.
 
 Each drawn model is also a standalone script (:meth:`ModelSpec.script`), so a failure
 prints a reproducer. A longer search: ``BACKSIM_HYPOTHESIS=long pytest
-tests/test_no_raw_errors.py`` (or set ``BACKSIM_RAW_EXAMPLES`` to a number of examples).
+tests/test_no_raw_errors.py`` (or set ``BACKSIM_RAW_EXAMPLES`` to a number of examples;
+``BACKSIM_RAW_JIT=1`` builds the random models as compiled code).
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from hypothesis import event, given, settings
+import pytest
+from hypothesis import currently_in_test_context, event, given, settings
 from hypothesis import strategies as st
 
 import backsim as bs
@@ -33,7 +35,7 @@ from backsim.library.signals import Constant, Filter, Sine, Step
 RAW_WORDS = ("casadi", "numpy", "linalgerror", "traceback")
 
 #: Examples per run in CI (the "ci" profile's 8 are too few to mix valid and broken).
-CI_EXAMPLES = 40
+CI_EXAMPLES = 150
 
 # -- the random models, as data ------------------------------------------------------
 CONSTANTS = (0.0, 1.0, -1.0, 2.0, 0.5, -3.0, 1e6, 1e300, -1e300, 1e-300)
@@ -67,6 +69,7 @@ class ModelSpec:
     init: str
     t_end: float
     output_step: float
+    jit: bool | None = None  # None: the session's default (interpreted in the suite)
 
     def component_source(self) -> str:
         lines = [
@@ -94,8 +97,10 @@ class ModelSpec:
         return f'bs.Model(Random()).prescribe("{self.prescribed}", {self.signal})'
 
     def build_source(self) -> str:
+        jit = "" if self.jit is None else f", jit={self.jit}"
         return (
-            f'bs.build(model, {self.t_end!r}, output_step={self.output_step!r}, init="{self.init}")'
+            f"bs.build(model, {self.t_end!r}, output_step={self.output_step!r}, "
+            f'init="{self.init}"{jit})'
         )
 
     def script(self) -> str:
@@ -257,6 +262,7 @@ def model_specs(draw):  # type: ignore[no-untyped-def]
         init=draw(st.sampled_from(("start", "steady"))),
         t_end=draw(st.sampled_from(T_ENDS)),
         output_step=draw(st.sampled_from(OUTPUT_STEPS)),
+        jit=True if os.environ.get("BACKSIM_RAW_JIT") == "1" else None,
     )
 
 
@@ -278,19 +284,29 @@ def raw_error_problem(err: BaseException) -> str:
     return ""
 
 
+_DOING = {"model": "writing the model", "build": "building", "run": "running"}
+
+
 def run_spec(spec: ModelSpec):  # type: ignore[no-untyped-def]
     """Write, build and run; returns (stage, result or exception)."""
     stage = "model"
     try:
         model = make_model(spec)
         stage = "build"
-        sim = bs.build(model, spec.t_end, output_step=spec.output_step, init=spec.init)
+        sim = bs.build(
+            model, spec.t_end, output_step=spec.output_step, init=spec.init, jit=spec.jit
+        )
         stage = "run"
         return stage, sim.run()
     except (KeyboardInterrupt, SystemExit):
         raise
     except Exception as err:
         return stage, err
+
+
+def _event(text: str) -> None:
+    if currently_in_test_context():  # statistics of the random search only
+        event(text)
 
 
 def _library_warnings(caught) -> list[str]:  # type: ignore[no-untyped-def]
@@ -313,17 +329,17 @@ def check_spec(spec: ModelSpec) -> None:
         warnings.simplefilter("always")  # warnings are allowed; errors are what we check
         stage, outcome = run_spec(spec)
     for text in _library_warnings(caught):
-        event(f"warning from a numerical library: {text}")
+        _event(f"warning from a numerical library: {text}")
     if isinstance(outcome, BaseException):
-        event(f"{stage} failed: {type(outcome).__name__}")
+        _event(f"{stage} failed: {type(outcome).__name__}")
         problem = raw_error_problem(outcome)
         assert not problem, (
-            f"{problem} (raised while {stage}ing):\n{type(outcome).__name__}: {outcome}\n\n"
+            f"{problem} (raised while {_DOING[stage]}):\n{type(outcome).__name__}: {outcome}\n\n"
             f"Reproducer:\n{spec.script()}"
         )
         return
     res = outcome
-    event("ran: complete" if res.complete else "ran: incomplete")
+    _event("ran: complete" if res.complete else "ran: incomplete")
     if res.complete:
         bad = [name for name, values in res.series.items() if not np.all(np.isfinite(values))]
         assert not bad, (
@@ -348,6 +364,66 @@ _max_examples = (
 @given(model_specs())
 def test_random_models_fail_only_with_backsim_errors(spec):
     check_spec(spec)
+
+
+def _spec(equations, variables=(("x0", 0.0, False),), **kw):  # type: ignore[no-untyped-def]
+    fields = {
+        "parameters": (),
+        "has_input": False,
+        "prescribed": None,
+        "signal": "Constant(0.0)",
+        "init": "start",
+        "t_end": 0.5,
+        "output_step": 0.05,
+    }
+    fields.update(kw)
+    return ModelSpec(variables=tuple(variables), equations=tuple(equations), **fields)
+
+
+#: Models that once let a raw error through (found by the search above).
+KNOWN_ESCAPES = {
+    # A torn block that solves nothing explicitly: ca.substitute([], ...) in the
+    # initialization code ("'substitute' not defined for DM").
+    "scalar implicit equation": _spec([("x0", "cos(x0)")]),
+    # The loop's Jacobian is structurally zero once u = 0 is folded in: CasADi's
+    # rootfinder refuses to be built ("the jacobian is structurally rank-deficient").
+    "structurally singular loop": _spec(
+        [("(x0) ** 2 - (x0 - u) ** 2", "1.0 - time")],
+        has_input=True,
+        prescribed="u",
+        init="steady",
+    ),
+    # Sampling the Jacobian overflows: a builtin FloatingPointError from the rank test.
+    "overflowing Jacobian sample": _spec(
+        [("x1", "time"), ("der(x2)", "1e300 * x1 ** 2")],
+        variables=(("x1", 1e6, False), ("x2", 1e6, True)),
+    ),
+    # Compiled code: the sparse Jacobian of an initial block (7 of 9 entries) reshaped
+    # to (3, 3) by FastFunction: numpy's "cannot reshape array of size 7".
+    "sparse initial Jacobian, compiled": _spec(
+        [
+            ("der(x1) * u", "der(x0) ** 2"),
+            ("der(x1)", "-x1 + der(x1) * u"),
+            ("exp(u)", "der(x0) ** 2"),
+        ],
+        variables=(("x0", 0.0, True), ("x1", 1.0, True)),
+        has_input=True,
+        jit=True,
+    ),
+}
+
+
+def _needs(name: str) -> list[pytest.MarkDecorator]:
+    from backsim.simulate import jit
+
+    if KNOWN_ESCAPES[name].jit and jit.compiler() is None:
+        return [pytest.mark.skip(reason="no C compiler")]
+    return []
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=_needs(n)) for n in sorted(KNOWN_ESCAPES)])
+def test_known_escapes_fail_only_with_backsim_errors(name):
+    check_spec(KNOWN_ESCAPES[name])
 
 
 def test_the_reproducer_script_writes_the_same_model():

@@ -21,6 +21,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import backsim as bs
+from backsim.simulate import jit
 
 L, G, M = 1.0, 9.81, 1.0
 T_END = 10.0
@@ -104,19 +105,7 @@ def _run(case: str, output_step: float) -> bs.Result:
     return sim.run()
 
 
-#: Open part of issue 9 (item 4): the dummy derivatives are chosen once, at the start;
-#: these runs need another choice where the pendulum passes the horizontal. Today they
-#: stop with an error (never a wrong result); strict: a fix makes them pass and fail here.
-NOT_YET = pytest.mark.xfail(
-    strict=True,
-    raises=bs.SimulationError,
-    reason="dynamic state selection during a run is not implemented (issue 9, item 4)",
-)
-
-
-@pytest.mark.parametrize(
-    "case", [pytest.param("swing", marks=NOT_YET), pytest.param("loop", marks=NOT_YET), "small"]
-)
+@pytest.mark.parametrize("case", ["swing", "loop", "small"])
 def test_pendulum_matches_minimal_coordinates(case: str):
     res = _run(case, 1e-2)
     assert res.complete, res.message
@@ -131,7 +120,6 @@ def test_pendulum_matches_minimal_coordinates(case: str):
         assert np.all(np.diff(angle) >= 0) and angle[-1] > 8 * 2 * math.pi
 
 
-@NOT_YET
 @pytest.mark.parametrize("case", ["swing", "loop"])
 def test_state_switches_are_reported(case: str):
     res = _run(case, 1e-2)
@@ -151,7 +139,6 @@ def test_small_swing_needs_no_state_switch():
     assert not res.stats.get("state_switches")
 
 
-@NOT_YET
 @pytest.mark.parametrize("case", ["swing", "loop"])
 def test_coarse_output_step_agrees_with_fine(case: str):
     fine, coarse = _run(case, 1e-2), _run(case, 0.5)
@@ -164,3 +151,23 @@ def test_coarse_output_step_agrees_with_fine(case: str):
     for name in ("x", "y"):
         err = np.max(np.abs(fine[name][i] - coarse[name][j]))
         assert err < 1e-6, f"{name}: fine vs coarse {err:.3g}"
+
+
+@pytest.mark.skipif(jit.compiler() is None, reason="no C compiler")
+def test_state_switches_in_compiled_code_match_the_interpreted_run() -> None:
+    sim = bs.build(
+        bs.Model(Pendulum(*CASES["loop"])),
+        T_END,
+        output_step=1e-2,
+        rtol=1e-10,
+        atol=1e-12,
+        init="start",
+        jit=True,
+    )
+    assert sim.compiled_code
+    res = sim.run()
+    theta, _ = pendulum_reference(res.time, *CASES["loop"])
+    assert np.max(np.abs(res["x"] - L * np.sin(theta))) < 1e-6
+    assert len(res.stats["state_switches"]) == len(_run("loop", 1e-2).stats["state_switches"])
+    again = sim.run()  # a rerun starts from the built state set and repeats the switches
+    assert np.array_equal(again["x"], res["x"])

@@ -11,6 +11,7 @@ One module per pass, each a function from one plain data structure to the next
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from backsim.compiler.aliases import eliminate_aliases
@@ -42,6 +43,7 @@ __all__ = [
     "Cancellation",
     "check_derivative_counts",
     "select_states",
+    "reselect_states",
     "sort_blocks",
     "generate",
 ]
@@ -143,6 +145,27 @@ class Compilation:
             ],
             "timings_s": dict(self.timings),
         }
+
+
+def reselect_states(
+    compiled: CompiledModel,
+    point: Mapping[str, float],
+    generated: Mapping[frozenset, CompiledModel] | None = None,
+) -> CompiledModel | None:
+    """The same model with its dummy derivatives chosen at ``point`` (symbol name ->
+    value), generated like the original; None if that choice is the present one.
+
+    ``generated``: models already generated, by their dummy derivatives (reused).
+    Used during a run when the present choice becomes ill-conditioned (dynamic state
+    selection, :mod:`backsim.compiler.dummy_derivatives`).
+    """
+    model = compiled.sorted.model
+    index1 = select_states(model.reduced, point=dict(point))
+    if index1.dummies == model.dummies:
+        return None
+    if generated is not None and index1.dummies in generated:
+        return generated[index1.dummies]
+    return generate(sort_blocks(index1), compiled.init_mode)
 
 
 def compile_model(model: Model, *, init: str = "steady", t0: float = 0.0) -> Compilation:

@@ -37,6 +37,11 @@ __all__ = ["CompiledModel", "InitBlock", "generate", "INIT_MODES"]
 INIT_MODES = ("steady", "start")
 #: Torn loops up to this size have their Jacobian determinant watched during a run.
 MAX_WATCHED_LOOP = 3
+#: An alternative dummy-derivative set is taken where its scaled determinant is this
+#: many times larger than the chosen one's (the hysteresis keeps the choice stable).
+SWITCH_RATIO = 0.25
+#: At most this many alternatives are watched per model.
+MAX_STATE_WATCHES = 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -88,10 +93,19 @@ class CompiledModel:
     #: The system Jacobian (:mod:`backsim.compiler.conversion`) of the highest derivatives:
     #: (w, p, t, xs) -> J, w the initialization nodes. Singular: no inverse there.
     invertibility: ca.Function
+    #: (parameters) -> each divisor that depends on parameters only; zero with the values
+    #: of a run means that run cannot use this tearing (checked before it starts).
+    parameter_pivots: ca.Function
+    parameter_pivot_labels: tuple[str, ...]
     #: (t, x_scaled, z_scaled, p) -> determinant of each small torn loop's Jacobian: a
     #: sign change is a point where the loop is singular (watched as a root at run time).
     singular_watch: ca.Function
     singular_watch_labels: tuple[str, ...]
+    #: (t, x_scaled, z_scaled, p) -> |det| of the chosen dummy-derivative submatrix minus
+    #: SWITCH_RATIO times that of an alternative set: negative where the alternative is
+    #: much better conditioned (then the states are chosen again, at the run's values).
+    state_watch: ca.Function
+    state_watch_labels: tuple[str, ...]
     invertibility_rows: tuple[str, ...]  # each row: its equation, differentiated
     invertibility_outputs: tuple[tuple[str, ...], ...]  # prescribed derivatives in each row
     invertibility_columns: tuple[str, ...]  # each column: an unknown's highest derivative
@@ -156,7 +170,8 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
                     f"solving {flat.node_name(node)} from [{model.equations[i].description}] "
                     f"(coefficient {_short(coef)})"
                 )
-    ex = ode_syms + residuals + out_syms + switching + health_exprs
+    select_exprs, select_labels = _selection_watch(model, table)
+    ex = ode_syms + residuals + out_syms + switching + health_exprs + select_exprs
     # Solved unknowns first (sequentially), then the sources' expressions: those may
     # contain interpolant calls, which substitute_inplace cannot handle.
     if solved:
@@ -168,7 +183,8 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
     outs = ex[len(states) + len(residuals) : len(states) + len(residuals) + len(out_syms)]
     n_g = len(states) + len(residuals) + len(out_syms)
     g_exprs = ex[n_g : n_g + len(switching)]
-    h_exprs = ex[n_g + len(switching) :]
+    h_exprs = ex[n_g + len(switching) : n_g + len(switching) + len(health_exprs)]
+    s_exprs = ex[n_g + len(switching) + len(health_exprs) :]
 
     x_all = ca.vertcat(*x_model, xs)
     x_scale = np.array(
@@ -237,14 +253,26 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
         if not det.is_constant():
             dets.append(det)
             det_labels.append(label)
+    state_watch = ca.Function(
+        "state_watch",
+        [t, xt, zt, p_all],
+        [ca.substitute([ca.vertcat(*s_exprs)], *unscale)[0] if s_exprs else ca.SX(0, 1)],
+    )
     singular_watch = ca.Function(
         "singular_watch", [t, xt, zt, p_all], [ca.vertcat(*dets) if dets else ca.SX(0, 1)]
     )
     known_names = [flat.node_name(table.node(s)) for s in known_syms]  # type: ignore[arg-type]
     output_names = tuple(flat.node_name(n) for n in out_nodes) + tuple(known_names)
 
-    init_blocks, init_g, init_nodes, state_pos, tear_pos = _initialization(
+    init_blocks, init_g, init_nodes, state_pos, tear_pos, init_pivots = _initialization(
         sorted_model, table, init, known_syms, known_defs, t, xs, p_all
+    )
+    pivots = _parameter_pivots(sorted_model.blocks, model.equations, table, flat)
+    seen: dict[str, ca.SX] = {}
+    for coef, label in pivots + init_pivots:
+        seen.setdefault(label, coef)
+    parameter_pivots = ca.Function(
+        "parameter_pivots", [p], [ca.vertcat(*seen.values()) if seen else ca.SX(0, 1)]
     )
     invert = _invertibility(sorted_model, table, known_syms, known_defs, t, xs, p_all)
     # Re-initialization after a discontinuity: every state keeps its value.
@@ -286,10 +314,54 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
         health_labels=tuple(health_labels),
         torn_blocks=tuple(torn),
         linearization=linearization,
+        parameter_pivots=parameter_pivots,
+        parameter_pivot_labels=tuple(seen),
         singular_watch=singular_watch,
+        state_watch=state_watch,
+        state_watch_labels=tuple(select_labels),
         singular_watch_labels=tuple(det_labels),
         **invert,
     )
+
+
+def _selection_watch(model: IndexOneModel, table: SymbolTable) -> tuple[list, list[str]]:
+    """For each selection level with a choice (more candidates than equations, at most
+    :data:`MAX_WATCHED_LOOP` equations): |det J_D| - SWITCH_RATIO |det J_D'| for each set
+    D' that differs from the chosen D by one candidate (columns scaled by nominal)."""
+    flat = model.flat
+    exprs, labels = [], []
+    for level in model.levels:
+        m = len(level.equations)
+        if len(level.candidates) <= m or m > MAX_WATCHED_LOOP:
+            continue
+        res = ca.vertcat(*[model.equations[e].residual for e in level.equations])
+        jac = ca.jacobian(res, ca.vertcat(*[table.symbol(n) for n in level.candidates]))
+        scale = [flat.variables[v].nominal for v, _ in level.candidates]
+        jac = jac @ ca.diag(ca.DM(scale))
+        chosen = [level.candidates.index(n) for n in level.dummies]
+
+        def det(idx: list[int], jac: ca.SX = jac, m: int = m) -> ca.SX:
+            sub = jac[:, idx]
+            return ca.det(sub) if m > 1 else sub[0, 0]
+
+        now = det(chosen)
+        for k in range(m):
+            for j in range(len(level.candidates)):
+                if j in chosen:
+                    continue
+                other = [*chosen[:k], j, *chosen[k + 1 :]]
+                alt = det(sorted(other))
+                g = ca.fabs(now) - SWITCH_RATIO * ca.fabs(alt)
+                if g.is_constant():
+                    continue
+                exprs.append(g)
+                labels.append(
+                    f"{flat.node_name(level.candidates[chosen[k]])} as a dummy derivative "
+                    f"against {flat.node_name(level.candidates[j])}"
+                )
+                if len(exprs) >= MAX_STATE_WATCHES:
+                    return exprs, labels
+    return exprs, labels
 
 
 def _invertibility(sorted_model, table, known_syms, known_defs, t, xs, p):  # type: ignore[no-untyped-def]
@@ -407,14 +479,16 @@ def _initialization(
         tear_syms = [table.symbol(n) for n in b.tears]
         keep = [(s, d) for s, d in zip(base_v, base_d) if not _in(s, tear_syms)]
         res = ca.substitute(res, tear_syms, [tz[i] for i in range(len(b.tears))])
-        vals = ca.substitute(vals, tear_syms, [tz[i] for i in range(len(b.tears))])
+        if vals:
+            vals = ca.substitute(vals, tear_syms, [tz[i] for i in range(len(b.tears))])
         res = ca.substitute(res, [s for s, _ in keep], [d for _, d in keep])
-        vals = ca.substitute(vals, [s for s, _ in keep], [d for _, d in keep])
+        if vals:  # a block of tears only solves nothing explicitly
+            vals = ca.substitute(vals, [s for s, _ in keep], [d for _, d in keep])
         r = ca.vertcat(*res)
         f = ca.Function(
             f"{prefix}_block{len(out)}",
             [tz, w, p, t, xs, x_start],
-            [r, ca.jacobian(r, tz), ca.vertcat(*vals) if vals else ca.SX(0, 1)],
+            [r, ca.densify(ca.jacobian(r, tz)), ca.vertcat(*vals) if vals else ca.SX(0, 1)],
         )
         out.append(
             InitBlock(
@@ -437,7 +511,26 @@ def _initialization(
         tuple(flat.node_name(n) for n in nodes),
         tuple(pos[n] for n in states),
         tuple(pos[n] for n in dae_tears),
+        _parameter_pivots(blocks, equations, table, flat),
     )
+
+
+def _parameter_pivots(blocks, equations, table, flat) -> list[tuple[ca.SX, str]]:  # type: ignore[no-untyped-def]
+    """Divisors of explicit solves that depend on parameters only (not constants): they
+    are checked with the parameter values of each run."""
+    params = set(table.parameters)
+    out = []
+    for b in blocks:
+        for i, node, _ in b.solved:
+            coef = ca.jacobian(equations[i].residual, table.symbol(node))
+            names = {s.name() for s in ca.symvar(coef)}
+            if names and names <= params:
+                label = (
+                    f"{flat.node_name(node)} is solved from [{equations[i].description}] "
+                    f"by dividing by {_short(coef)}"
+                )
+                out.append((coef, label))
+    return out
 
 
 def _short(expr: ca.SX, limit: int = 80) -> str:

@@ -149,8 +149,11 @@ def convert_cancellations(
             return reduced, tuple(done)  # no finite sample: left to the run-time checks
         values, points = [m for m, _ in finite], [p for _, p in finite]
         scale = node_scale(reduced, sj.columns)
-        if any(numerical_rank(m, scale)[0] == len(sj.rows) for m in values):
-            return reduced, tuple(done)
+        ranks = [_rank(m, scale) for m in values]
+        usable = [(m, p) for m, p, r in zip(values, points, ranks) if r is not None]
+        if len(usable) < 2 or any(r == len(sj.rows) for r in ranks):
+            return reduced, tuple(done)  # regular somewhere (or not measurable): no cancellation
+        values, points = [m for m, _ in usable], [p for _, p in usable]
         if len(done) >= max_conversions:
             raise StructuralError(
                 f"the model still has a cancellation after {len(done)} conversions "
@@ -285,12 +288,20 @@ def _symbolic_null_vector(
     return coefficients, support
 
 
+def _rank(matrix: np.ndarray, scale: np.ndarray) -> int | None:
+    """Numerical rank, or None where the scaled matrix overflows."""
+    try:
+        return numerical_rank(matrix, scale)[0]
+    except (FloatingPointError, np.linalg.LinAlgError):
+        return None
+
+
 def _constant(coef: ca.SX) -> float:
     return float(ca.evalf(coef)) if coef.is_constant() else 0.0
 
 
 def _term(coef: ca.SX, order: int, description: str) -> str:
-    c = str(float(ca.evalf(coef))) if coef.is_constant() else f"({coef})"
+    c = str(float(ca.evalf(coef))) if coef.is_constant() else f"({ca.simplify(coef)})"
     c = c[:-2] if c.endswith(".0") else c
     head = "" if c == "1" else ("-" if c == "-1" else f"{c}*")
     der = "" if order == 0 else ("d/dt " if order == 1 else f"d^{order}/dt^{order} ")

@@ -9,11 +9,12 @@ with respect to them is non-singular, and declare them *dummy derivatives* (plai
 algebraic unknowns). The states are the remaining nodes whose derivative is present and
 not a dummy. All equations, original and differentiated, are kept.
 
-The choice uses the Jacobian at the start values (column-pivoted QR, columns scaled by
-the variables' nominal values). It is static: valid only where that submatrix stays
-non-singular. The simulator watches the solves this choice leads to (the coefficients
-of explicit solves and the Jacobians of the torn loops) and names the one that becomes
-singular when a run fails or needs looser tolerances; it does not switch states.
+The choice uses the Jacobian at a point (column-pivoted QR, columns scaled by the
+variables' nominal values): at the build, the start values. It is valid only where that
+submatrix stays non-singular, so the simulator watches it against its alternatives (the
+sets that differ by one candidate, :mod:`backsim.compiler.codegen`) and, where one of
+them becomes much better conditioned, chooses again at the values of the run
+(dynamic state selection, :func:`select_states` with ``point``).
 """
 
 from __future__ import annotations
@@ -32,8 +33,14 @@ __all__ = ["select_states"]
 _PREFERENCE = {"prefer": 1e-3, "default": 1.0, "avoid": 1e3}
 
 
-def select_states(reduced: ReducedModel, t0: float = 0.0) -> IndexOneModel:
-    """Choose dummy derivatives and states; returns the index-1 model."""
+def select_states(
+    reduced: ReducedModel, t0: float = 0.0, point: dict[str, float] | None = None
+) -> IndexOneModel:
+    """Choose dummy derivatives and states; returns the index-1 model.
+
+    ``point``: symbol name -> value where the choice is made (default: the start values
+    at ``t0``); during a run, the values where the previous choice became ill-conditioned.
+    """
     flat = reduced.flat
     table = SymbolTable(flat)
     eqs = reduced.equations
@@ -45,7 +52,8 @@ def select_states(reduced: ReducedModel, t0: float = 0.0) -> IndexOneModel:
             chain.append(reduced.derivative_of[chain[-1]])
         chains.append(chain)
 
-    point = start_point(reduced, t0)
+    if point is None:
+        point = start_point(reduced, t0)
     dummies: set[Node] = set()
     levels: list[SelectionLevel] = []
     depth = 1

@@ -26,6 +26,8 @@ __all__ = ["start_point", "random_points", "evaluate", "numerical_rank", "node_s
 #: Relative size of the smallest singular value (rows and columns scaled) below which a
 #: matrix counts as singular.
 RANK_TOL = 1e-9
+#: Rounds of row and column equilibration before the rank is read.
+RUIZ_ROUNDS = 8
 
 
 def start_point(reduced: ReducedModel, t0: float = 0.0) -> dict[str, float]:
@@ -145,11 +147,26 @@ def numerical_rank(
     """
     m = np.asarray(matrix, dtype=float)
     cs = np.ones(m.shape[1]) if column_scale is None else np.asarray(column_scale, dtype=float)
-    scaled = m * cs
-    rows = np.max(np.abs(scaled), axis=1) if row_scale is None else np.array(row_scale)
-    rows[~(rows > 0)] = 1.0
-    scaled = scaled / rows[:, None]
-    if not np.all(np.isfinite(scaled)):
+    with np.errstate(all="ignore"):
+        scaled = m * cs
+        if row_scale is None:
+            # Equilibrate rows and columns (Ruiz): a coefficient of 1e300 in one entry
+            # must not make the others look like zeros.
+            rows = np.ones(m.shape[0])
+            for _ in range(RUIZ_ROUNDS):
+                r = np.sqrt(np.max(np.abs(scaled), axis=1)) if m.size else np.zeros(0)
+                r[~(r > 0)] = 1.0
+                scaled = scaled / r[:, None]
+                rows = rows * r
+                c = np.sqrt(np.max(np.abs(scaled), axis=0)) if m.size else np.zeros(0)
+                c[~(c > 0)] = 1.0
+                scaled = scaled / c
+                cs = cs / c
+        else:
+            rows = np.array(row_scale, dtype=float)
+            rows[~(rows > 0)] = 1.0
+            scaled = scaled / rows[:, None]
+    if not (np.all(np.isfinite(scaled)) and np.all(np.isfinite(rows)) and np.all(np.isfinite(cs))):
         raise FloatingPointError("matrix with non-finite entries")
     u, s, vt = np.linalg.svd(scaled)
     top = s[0] if s.size else 0.0

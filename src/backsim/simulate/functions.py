@@ -30,6 +30,7 @@ import casadi as ca
 import numpy as np
 
 from backsim.compiler.codegen import CompiledModel
+from backsim.compiler.errors import BuildError
 from backsim.simulate.jit import JitError
 
 __all__ = ["FastFunction", "ModelFunctions", "RootLayout"]
@@ -57,15 +58,30 @@ class FastFunction:
         for i, a in enumerate(self.outputs):
             self._buffer.set_res(i, memoryview(a))
         self._shapes = [f.size_out(i) for i in range(f.n_out())]
+        # Sparse outputs (a Jacobian with structural zeros) are scattered into dense ones.
+        self._scatter: list[tuple[np.ndarray, np.ndarray] | None] = []
+        for i in range(f.n_out()):
+            sp = f.sparsity_out(i)
+            if sp.nnz() == sp.numel():
+                self._scatter.append(None)
+            else:
+                rows, cols = sp.get_triplet()
+                self._scatter.append((np.array(rows, dtype=int), np.array(cols, dtype=int)))
 
     def __call__(self, *args: object) -> list[np.ndarray]:
         """Evaluate like the CasADi function (dense numpy outputs)."""
         for buffer, value in zip(self.inputs, args):
             buffer[:] = np.ravel(np.asarray(value, dtype=float), order="F")
         self.evaluate()
-        return [
-            out.reshape(shape, order="F").copy() for out, shape in zip(self.outputs, self._shapes)
-        ]
+        result = []
+        for out, shape, scatter in zip(self.outputs, self._shapes, self._scatter):
+            if scatter is None:
+                result.append(out.reshape(shape, order="F").copy())
+            else:
+                dense = np.zeros(shape)
+                dense[scatter] = out
+                result.append(dense)
+        return result
 
 
 @dataclass(frozen=True)
@@ -84,15 +100,19 @@ class RootLayout:
     #: Determinants of small torn loops (after the switching functions): where one
     #: changes sign the loop is singular, and the run stops there to find out why.
     singular: int = 0
+    #: State-selection watches (after those): where one turns negative, an alternative
+    #: set of dummy derivatives has become much better conditioned.
+    selection: int = 0
 
     @property
     def stops(self) -> int:
-        """Roots that stop the integration: switching functions, then singular loops."""
-        return self.modes + self.singular
+        """Roots that stop the integration: switching functions, singular loops, state
+        selection."""
+        return self.modes + self.singular + self.selection
 
     @property
     def size(self) -> int:
-        return self.modes + self.singular + len(self.bounds) + len(self.extremes)
+        return self.stops + len(self.bounds) + len(self.extremes)
 
 
 class ModelFunctions:
@@ -119,6 +139,8 @@ class ModelFunctions:
         roots = [switching]
         if layout.singular:
             roots.append(compiled.singular_watch(t, xt, zt, p))
+        if layout.selection:
+            roots.append(compiled.state_watch(t, xt, zt, p))
         if layout.bounds:
             values = ca.vertcat(*[s * outputs[i] for i, s, _ in layout.bounds])
             side = ca.DM([d for _, _, d in layout.bounds])
@@ -160,12 +182,23 @@ class ModelFunctions:
         self.resolve_map = None
         if self.nz:
             loop = ca.Function("backsim_loops", [zt, ca.vertcat(t, xt, p)], [alg])
-            newton = ca.rootfinder(
-                "backsim_loops_at_outputs",
-                "fast_newton",
-                loop,
-                {"abstol": 1e-14, "abstolStep": 1e-13, "max_iter": 4, "error_on_fail": False},
-            )
+            try:
+                newton = ca.rootfinder(
+                    "backsim_loops_at_outputs",
+                    "fast_newton",
+                    loop,
+                    {"abstol": 1e-14, "abstolStep": 1e-13, "max_iter": 4, "error_on_fail": False},
+                )
+            except RuntimeError:
+                loops = "\n".join(f"  - {label}" for label, _, _ in compiled.torn_blocks)
+                raise BuildError(
+                    "an algebraic loop cannot determine its unknowns for any value: its "
+                    "Jacobian is structurally zero once the known signals are put in "
+                    "(e.g. a coefficient that is a prescribed constant 0). The loops:\n"
+                    f"{loops}\nCheck the equations of these loops and the values of the "
+                    "signals that drive them.",
+                    equations=tuple(label for label, _, _ in compiled.torn_blocks),
+                ) from None
             self.resolve_one = newton
             self.resolve_map = newton.map(CHUNK)
 

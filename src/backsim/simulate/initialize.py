@@ -38,6 +38,12 @@ def initial_point(
     ``blocks`` defaults to the initialization problem; pass ``compiled.reinit_blocks`` to
     restart consistently after a discontinuity with every state held at ``x_start``.
     """
+    # Overflow in a trial step is handled by the line search, not a numpy warning.
+    with np.errstate(all="ignore"):
+        return _solve_blocks(compiled, params, t0, xs0, x_start, guess, tol, max_iter, blocks)
+
+
+def _solve_blocks(compiled, params, t0, xs0, x_start, guess, tol, max_iter, blocks):  # type: ignore[no-untyped-def]
     w = np.array(guess, dtype=float)
     p_all = params  # parameters, t_seg and modes
     for block in compiled.init_blocks if blocks is None else blocks:

@@ -85,6 +85,8 @@ class Run:
         self.messages: list[str] = []
         self.restarts = 0
         self.roots = 0
+        #: Dynamic state selection: {"time", "states", "previous"} per switch.
+        self.state_switches: list[dict[str, object]] = []
         self.last_values: np.ndarray | None = None
         self.health0: dict[str, float] = {}
         self.jacobian_rows0: np.ndarray | None = None  # system Jacobian row sizes at t0
@@ -161,7 +163,6 @@ class Run:
         sim = self.sim
         targets = sim.grid.segments[k]
         n_modes = len(self.modes)
-        n_stop = sim.functions.layout.stops
         # A bounded number of output points per call: the work limits, the wall-clock
         # guard and Ctrl-C are checked between calls.
         chunk = ZERO_DYNAMICS_EVERY if self._watch_zero_dynamics() else TARGETS_PER_CALL
@@ -181,6 +182,8 @@ class Run:
                     self._pending.append((float(targets[i]), y.copy()))
                 i += 1
                 continue
+            layout = sim.functions.layout  # (changes with the state set)
+            n_stop = layout.stops
             out = sim.solver.advance(targets[i : i + chunk], b, n_stop, ROOT_FLOOD)
             n_reached = out.reached.shape[1]
             for j in range(n_reached):
@@ -200,7 +203,12 @@ class Run:
                     self._check_zero_dynamics(t_last, y)
                 continue
             if out.status == "switch":
-                if np.any(out.roots_info[-1, n_modes:n_stop] != 0):
+                info = out.roots_info[-1]
+                if np.any(info[n_modes + layout.singular : n_stop] != 0):
+                    y = self._reselect(out.t, out.y)
+                    t_last = out.t
+                    continue
+                if np.any(info[n_modes : n_modes + layout.singular] != 0):
                     self._singular_loop(out.t, out.y)
                     continue
                 crossed = out.roots_info[-1, :n_modes]
@@ -454,6 +462,39 @@ class Run:
                 f"Results up to t = {t:.6g} s are kept.",
                 time=t,
             )
+
+    def _reselect(self, t: float, y: np.ndarray) -> np.ndarray:
+        """Dynamic state selection at ``t``: choose the dummy derivatives again at the
+        present values, carry the point over to the new state set and restart there.
+        Returns the new solver vector (the old one if the choice stays)."""
+        sim, c = self.sim, self.c
+        x, z = self.split(y)
+        xu, zu = x * c.x_scale, z * c.z_scale
+        with np.errstate(all="ignore"):
+            out = np.asarray(c.outputs(t, xu, zu, self.p_all())).ravel()
+        flat = c.sorted.model.flat
+        point = dict(zip(c.output_names, out.tolist()))
+        point.update({s.name(): v for s, v in zip(flat.parameter_symbols, self.p.tolist())})
+        point.update({m.symbol.name(): v for m, v in zip(flat.modes, self.modes.tolist())})
+        point[flat.time.name()] = t
+        self._pending.append((t, y.copy()))
+        self._flush()  # rows so far belong to the old state set
+        new = sim.switch_states(point)
+        if new is None:
+            return y
+        self.c = new
+        w = out[new.init_from_outputs]
+        x_new = np.concatenate([w[list(new.init_state_pos)], xu[c.n_model_states :]])
+        if x_new.size == 0:
+            x_new = np.zeros(1)
+        z_new = w[list(new.init_tear_pos)]
+        y_new = np.concatenate([x_new / new.x_scale, z_new / new.z_scale])
+        self.state_switches.append(
+            {"time": t, "states": new.state_names, "previous": c.state_names}
+        )
+        self.health0 = health(new, self.point(t, y_new))
+        self._begin(t, y_new)
+        return y_new
 
     def _singular_loop(self, t: float, y: np.ndarray) -> None:
         """A torn loop's determinant changed sign at ``t``: stop if the freed inputs lose

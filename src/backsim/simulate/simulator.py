@@ -17,7 +17,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from backsim.compiler import Compilation
+from backsim.compiler import Compilation, reselect_states
+from backsim.compiler.codegen import CompiledModel
 from backsim.compiler.errors import BuildError
 from backsim.simulate import native
 from backsim.simulate.errors import SimulationError
@@ -30,6 +31,17 @@ from backsim.simulate.run import Run
 from backsim.simulate.solver import Integrator, NativeIda, PythonIda
 
 __all__ = ["Simulator", "SimulationOptions", "JitNote"]
+
+
+class _Machine:
+    """One state set's compiled model, model functions and integrators."""
+
+    def __init__(self, compiled: CompiledModel, functions: ModelFunctions, library) -> None:  # type: ignore[no-untyped-def]
+        self.compiled = compiled
+        self.functions = functions
+        self.library = library
+        self.solver: Integrator
+        self.loose: Integrator | None = None
 
 
 class JitNote(UserWarning):
@@ -73,35 +85,15 @@ class Simulator:
         self.watched_index = np.array([self._names[n][0] for n in watched], dtype=int)
         self.watched_sign = np.array([self._names[n][1] for n in watched], dtype=float)
         self.bounds = self._bounds()
-        layout = RootLayout(
-            modes=len(compiled.sorted.model.flat.modes),
-            bounds=tuple(
-                (*self._names[v], 1.0 if side == "lower" else -1.0) for v, side, _ in self.bounds
-            ),
-            extremes=tuple(zip(self.watched_index.tolist(), self.watched_sign.tolist())),
-            singular=len(compiled.singular_watch_labels),
-        )
-        self.functions = ModelFunctions(compiled, layout)
-        self._library = None
         #: Why compiled code is not used, if it was asked for ("" otherwise).
         self.jit_note = ""
+        self._jit = jit_default() if options.jit is None else bool(options.jit)
+        self._library = None
+        self.functions: ModelFunctions
         self.solver: Integrator
-        if jit_default() if options.jit is None else bool(options.jit):
-            try:
-                self._library, path = native.load(
-                    self.functions.integrated + self.functions.evaluated
-                )
-                self.solver = self._integrator(options.rtol, options.atol, options.max_num_steps)
-                self.functions.use_library(str(path))
-            except JitError as err:
-                self._library = None
-                self.functions = ModelFunctions(compiled, layout)
-                self.jit_note = f"compiled code not used ({err}); the model is interpreted"
-                if options.jit:
-                    warnings.warn(self.jit_note, JitNote, stacklevel=2)
-        if self._library is None:
-            self.solver = self._integrator(options.rtol, options.atol, options.max_num_steps)
-        self._loose: Integrator | None = None
+        self._variants: dict[frozenset, _Machine] = {}
+        self._default = self._machine(compiled, warn=True)
+        self._use(self._default)
         flat = compiled.sorted.model.flat
         t0 = options.t_start
         parts = [np.asarray(k.signal.initial_state(t0), dtype=float) for k in flat.known]
@@ -109,6 +101,62 @@ class Simulator:
         self.signal_x0 = np.concatenate(parts) if parts else np.zeros(0)
         #: Seconds spent compiling the model and preparing the integrator.
         self.build_s = build_s + (_time.perf_counter() - tic)
+
+    # -- machines: a compiled model with its functions and integrators ----------------
+    def _layout(self, compiled: CompiledModel) -> RootLayout:
+        return RootLayout(
+            modes=len(compiled.sorted.model.flat.modes),
+            bounds=tuple(
+                (*self._names[v], 1.0 if side == "lower" else -1.0) for v, side, _ in self.bounds
+            ),
+            extremes=tuple(zip(self.watched_index.tolist(), self.watched_sign.tolist())),
+            singular=len(compiled.singular_watch_labels),
+            selection=len(compiled.state_watch_labels),
+        )
+
+    def _machine(self, compiled: CompiledModel, warn: bool = False) -> _Machine:
+        """Functions and integrator of ``compiled`` (compiled to C if asked and possible),
+        cached by its dummy derivatives (one per state set used)."""
+        key = frozenset(compiled.sorted.model.dummies)
+        if key in self._variants:
+            return self._variants[key]
+        layout = self._layout(compiled)
+        functions = ModelFunctions(compiled, layout)
+        library = None
+        if self._jit:
+            try:
+                library, path = native.load(functions.integrated + functions.evaluated)
+                functions.use_library(str(path))
+            except JitError as err:
+                library = None
+                functions = ModelFunctions(compiled, layout)
+                self.jit_note = f"compiled code not used ({err}); the model is interpreted"
+                if warn and self.options.jit:
+                    warnings.warn(self.jit_note, JitNote, stacklevel=3)
+        o = self.options
+        machine = _Machine(compiled, functions, library)
+        machine.solver = self._integrator(machine, o.rtol, o.atol, o.max_num_steps)
+        self._variants[key] = machine
+        return machine
+
+    def _use(self, machine: _Machine) -> None:
+        self.compiled = machine.compiled
+        self.functions = machine.functions
+        self._library = machine.library
+        self.solver = machine.solver
+        self._machine_now = machine
+
+    def switch_states(self, point: Mapping[str, float]) -> CompiledModel | None:
+        """Choose the dummy derivatives again at ``point`` (symbol name -> value) and use
+        that state set from now on; None if the choice does not change (dynamic state
+        selection, :func:`backsim.compiler.reselect_states`)."""
+        known = {key: m.compiled for key, m in self._variants.items()}
+        compiled = reselect_states(self.compiled, point, known)
+        if compiled is None:
+            return None
+        key = frozenset(compiled.sorted.model.dummies)
+        self._use(self._variants.get(key) or self._machine(compiled))
+        return self.compiled
 
     # -- names ----------------------------------------------------------------------
     def _name_index(self) -> dict[str, tuple[int, float]]:
@@ -184,7 +232,9 @@ class Simulator:
         """Whether the integration runs in compiled C code."""
         return self._library is not None
 
-    def _integrator(self, rtol: float, atol: float, max_num_steps: int) -> Integrator:
+    def _integrator(
+        self, machine: _Machine, rtol: float, atol: float, max_num_steps: int
+    ) -> Integrator:
         o = self.options
         max_step = o.max_step or (o.t_end - o.t_start) / MIN_STEPS
         options = {
@@ -194,21 +244,27 @@ class Simulator:
             "max_step": max_step,
             "first_step": 1e-3 * max_step,
         }
-        if self._library is not None:
-            return NativeIda(self.functions, self._library, **options)
-        return PythonIda(self.functions, **options)
+        if machine.library is not None:
+            return NativeIda(machine.functions, machine.library, **options)
+        return PythonIda(machine.functions, **options)
 
     def loose_solver(self) -> Integrator:
         """A second integrator with looser tolerances (100x rtol, 1000x atol), for the
         short stretches where the strict one cannot get past a hard point."""
-        if self._loose is None:
+        machine = self._machine_now
+        if machine.loose is None:
             o = self.options
-            self._loose = self._integrator(max(100 * o.rtol, 1e-6), max(1e3 * o.atol, 1e-7), 2000)
-        return self._loose
+            machine.loose = self._integrator(
+                machine, max(100 * o.rtol, 1e-6), max(1e3 * o.atol, 1e-7), 2000
+            )
+        return machine.loose
 
     def solvers(self) -> list[Integrator]:
         """The integrators built so far (the strict one, and the loose one if used)."""
-        return [self.solver] + ([self._loose] if self._loose is not None else [])
+        out: list[Integrator] = []
+        for m in self._variants.values():
+            out += [m.solver] + ([m.loose] if m.loose is not None else [])
+        return out
 
     # -- runs -----------------------------------------------------------------------
     def parameters(self) -> dict[str, float]:
@@ -246,13 +302,38 @@ class Simulator:
         bounds = np.array(
             [by_name[raw] if isinstance(raw, str) else float(raw) for _, _, raw in self.bounds]
         )
+        self._check_pivots(p)
+        self._use(self._default)
         run = Run(self, p, bounds)
         try:
             run.execute(x_start)
         except SimulationError as err:
             err.partial = self._result(run, tic, complete=False, message=str(err))
             raise
+        finally:
+            self._use(self._default)  # the next run starts from the built state set
         return self._result(run, tic, complete=True, message="")
+
+    def _check_pivots(self, p: np.ndarray) -> None:
+        """Divisors made of parameters must not vanish with this run's values."""
+        c = self._default.compiled
+        if not c.parameter_pivot_labels:
+            return
+        with np.errstate(all="ignore"):
+            values = np.asarray(c.parameter_pivots(p), dtype=float).ravel()
+        bad = [
+            label
+            for label, v in zip(c.parameter_pivot_labels, values)
+            if not (np.isfinite(v) and v != 0.0)
+        ]
+        if bad:
+            given = ", ".join(f"{n} = {v:g}" for n, v in zip(c.parameter_names, p.tolist()))
+            raise SimulationError(
+                "with the parameter values of this run a divisor of the model is zero: "
+                + "; ".join(bad)
+                + f". Parameters: {given}. Choose values for which it is not zero.",
+                time=self.options.t_start,
+            )
 
     def _result(self, run: Run, tic: float, complete: bool, message: str) -> Result:
         c = self.compiled
@@ -285,6 +366,7 @@ class Simulator:
             output_points=len(tvec),
             compiled_code=self.compiled_code,
             solver_messages=tuple(run.messages),
+            state_switches=tuple(run.state_switches),
         )
         return Result(
             time=tvec,

@@ -248,15 +248,17 @@ def test_dask_cluster_gives_the_same_results(
 
 
 def test_failing_variants_are_recorded_and_the_sweep_goes_on(case: Any, tmp_path: Path) -> None:
-    # A negative area makes the inverse unstable; without an annulus (alpha = 0) there is
-    # no consistent initial point.
+    # A negative area makes the inverse unstable; without an annulus (alpha = 0) the
+    # force balance cannot give p_B: the run is refused before it starts (the divisor
+    # alpha*A_p is zero with this variant's values).
     grid = Design((parse_range("A_p=-7e-4:7.6e-4:2", case), parse_range("alpha=0:1:2", case)))
     outcome = run_sweep(case, grid, tmp_path, workers=1, timeout_s=30, progress=False)
     t = outcome.table.set_index(["A_p", "alpha"])
     assert len(t) == 4
     assert t["ok"].sum() == 1 and outcome.failed == 3
     assert "unstable" in t.loc[(-7e-4, 1.0), "error"]
-    assert "initial" in t.loc[(7.6e-4, 0.0), "error"]
+    refused = t.loc[(7.6e-4, 0.0), "error"]
+    assert "p_B is solved from [eq. 12: force balance]" in refused and "alpha = 0" in refused
     good = t.loc[(7.6e-4, 1.0)]
     assert good["ok"] and good["error"] == "" and good["energy_in_J"] > 0
     failed = t[~t["ok"]]

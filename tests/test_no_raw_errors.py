@@ -442,3 +442,52 @@ def test_the_reproducer_script_writes_the_same_model():
     exec(spec.script(), ns)
     assert ns["res"].complete
     assert math.isclose(ns["res"]["x0"][-1], 1.5 * (1 - math.exp(-0.5)), rel_tol=1e-5)
+
+
+def test_a_library_failure_inside_a_pass_or_a_run_becomes_a_backsim_error(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """The last line of defence: whatever a library raises inside backsim reaches the
+    user as a backsim error naming the stage, with no library traceback chained."""
+    import importlib
+
+    import numpy as np
+    import scipy.linalg
+
+    import backsim as bs
+    from backsim.compiler.errors import BuildError
+
+    class Pendulumish(bs.Component):
+        def __init__(self) -> None:
+            super().__init__("p")
+            x = self.variable("x", start=0.5, fixed=True)
+            y = self.variable("y", start=-0.8)
+            lam = self.variable("lam")
+            self.equations(
+                bs.der(x, 2) == -lam * x, bs.der(y, 2) == -lam * y - 9.81, x**2 + y**2 == 1
+            )
+
+    def broken_qr(*args, **kwargs):  # type: ignore[no-untyped-def]
+        raise np.linalg.LinAlgError("SVD did not converge")
+
+    with monkeypatch.context() as m:
+        m.setattr(scipy.linalg, "qr", broken_qr)
+        try:
+            bs.build(bs.Model(Pendulumish()), 1.0, init="start")
+        except BuildError as err:
+            assert "dummy_derivatives pass failed in a numerical library" in str(err)
+            assert err.__cause__ is None and err.__suppress_context__
+        else:
+            raise AssertionError("expected a BuildError")
+    sim = bs.build(bs.Model(Pendulumish()), 1.0, init="start")
+    run_module = importlib.import_module("backsim.simulate.run")
+
+    def broken_health(*args, **kwargs):  # type: ignore[no-untyped-def]
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    monkeypatch.setattr(run_module, "health", broken_health)
+    try:
+        sim.run()
+    except bs.SimulationError as err:
+        assert "the run failed in a numerical library" in str(err)
+        assert err.partial is not None
+    else:
+        raise AssertionError("expected a SimulationError")

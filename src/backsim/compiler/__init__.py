@@ -20,7 +20,13 @@ from backsim.compiler.codegen import CompiledModel, generate
 from backsim.compiler.conversion import Cancellation, convert_cancellations
 from backsim.compiler.discontinuities import lock_modes
 from backsim.compiler.dummy_derivatives import select_states
-from backsim.compiler.errors import BuildError, DerivativeError, StructuralError
+from backsim.compiler.errors import (
+    BuildError,
+    DerivativeError,
+    StructuralError,
+    internal_error_text,
+    raised_outside,
+)
 from backsim.compiler.flatten import flatten
 from backsim.compiler.ir import derivative_name
 from backsim.compiler.pantelides import check_derivative_counts, reduce_index
@@ -174,7 +180,12 @@ def compile_model(model: Model, *, init: str = "steady", t0: float = 0.0) -> Com
 
     def timed(name, fn, *args, **kw):  # type: ignore[no-untyped-def]
         tic = time.perf_counter()
-        out = fn(*args, **kw)
+        try:
+            out = fn(*args, **kw)
+        except Exception as err:
+            if raised_outside(err):  # never a raw numpy/CasADi traceback
+                raise BuildError(internal_error_text(err, f"the {name} pass")) from None
+            raise
         timings[name] = time.perf_counter() - tic
         return out
 

@@ -2,7 +2,19 @@
 
 from __future__ import annotations
 
-__all__ = ["BuildError", "StructuralError", "DerivativeError", "StateSelectionError"]
+import traceback
+from pathlib import Path
+
+_PACKAGE = Path(__file__).resolve().parents[1]
+
+__all__ = [
+    "BuildError",
+    "StructuralError",
+    "DerivativeError",
+    "StateSelectionError",
+    "raised_outside",
+    "internal_error_text",
+]
 
 
 class BuildError(ValueError):
@@ -32,3 +44,33 @@ class DerivativeError(BuildError):
 
 class StateSelectionError(BuildError):
     """No valid dummy-derivative selection at the initial point."""
+
+
+def raised_outside(err: BaseException) -> bool:
+    """Whether ``err`` was raised inside a library backsim calls (numpy, scipy, CasADi)
+    rather than by backsim itself: the innermost frame of its traceback is not ours.
+
+    Those must never reach the user as they are; backsim's own exceptions (also plain
+    ``KeyError``/``ValueError`` with a message for the user) pass unchanged.
+    """
+    if isinstance(err, (KeyboardInterrupt, SystemExit, GeneratorExit)):
+        return False
+    frames = traceback.extract_tb(err.__traceback__)
+    if not frames:
+        return False
+    return not Path(frames[-1].filename).resolve().is_relative_to(_PACKAGE)
+
+
+def internal_error_text(err: BaseException, stage: str) -> str:
+    """The message for a library error that escaped ``stage``: what, where, what to do."""
+    frames = traceback.extract_tb(err.__traceback__)
+    ours = [f for f in frames if Path(f.filename).resolve().is_relative_to(_PACKAGE)]
+    where = f" (in backsim/{Path(ours[-1].filename).name}:{ours[-1].lineno})" if ours else ""
+    text = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+    if len(text) > 300:
+        text = text[:297] + "..."
+    return (
+        f"{stage} failed in a numerical library{where}: {text}. This is a gap in backsim's "
+        "checks, not in your model's notation: please report it with the model; meanwhile "
+        "check the equations and start values named in earlier messages."
+    )

@@ -6,6 +6,7 @@ import time
 from collections.abc import Mapping
 
 from backsim.compiler import Compilation, compile_model
+from backsim.compiler.errors import BuildError, internal_error_text, raised_outside
 from backsim.model.model import Model
 from backsim.simulate.errors import InitializationError, NotInvertibleError, SimulationError
 from backsim.simulate.options import Limit, SimulationOptions
@@ -75,7 +76,12 @@ def build(
         limits=tuple((name, lo, hi) for name, (lo, hi) in (limits or {}).items()),
     )
     compiled_s = time.perf_counter() - tic
-    return Simulator(comp, options, compiled_s)
+    try:
+        return Simulator(comp, options, compiled_s)
+    except Exception as err:
+        if raised_outside(err):  # never a raw numpy/CasADi traceback
+            raise BuildError(internal_error_text(err, "preparing the integrator")) from None
+        raise
 
 
 def simulate(

@@ -19,7 +19,7 @@ import numpy as np
 
 from backsim.compiler import Compilation, reselect_states
 from backsim.compiler.codegen import CompiledModel
-from backsim.compiler.errors import BuildError
+from backsim.compiler.errors import BuildError, internal_error_text, raised_outside
 from backsim.simulate import native
 from backsim.simulate.errors import SimulationError
 from backsim.simulate.functions import ModelFunctions, RootLayout
@@ -306,7 +306,13 @@ class Simulator:
         self._use(self._default)
         run = Run(self, p, bounds)
         try:
-            run.execute(x_start)
+            try:
+                run.execute(x_start)
+            except Exception as err:
+                if not raised_outside(err):
+                    raise
+                # Never a raw numpy/CasADi traceback: a SimulationError with the results.
+                raise SimulationError(internal_error_text(err, "the run")) from None
         except SimulationError as err:
             err.partial = self._result(run, tic, complete=False, message=str(err))
             raise

@@ -212,6 +212,9 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
         [t, x_all, z_all, p_all],
         [ca.vertcat(*outs, *known_defs)],  # unknown nodes, then the known signals
     )
+    _require_computed(
+        [(m.text, g) for m, g in zip(flat.modes, g_exprs)], [t, x_all, z_all, p_all], "switch"
+    )
     g_fun = ca.Function(
         "switching", [t, x_all, z_all, p_all], [ca.vertcat(*g_exprs) if g_exprs else ca.SX(0, 1)]
     )
@@ -398,6 +401,22 @@ def _invertibility(sorted_model, table, known_syms, known_defs, t, xs, p):  # ty
         "invertibility_used": tuple(name for name, _ in used),
         "invertibility_uses": tuple(uses),
     }
+
+
+def _require_computed(items, inputs, what: str) -> None:  # type: ignore[no-untyped-def]
+    """Each expression must use only the inputs given: a switch whose condition holds a
+    derivative the model never computes (``if_else(der(x, 2) >= t, ...)`` with ``x``
+    algebraic) cannot be evaluated."""
+    known = {s.name() for i in inputs for s in ca.symvar(i)}
+    for text, expr in items:
+        free = sorted({s.name() for s in ca.symvar(expr)} - known)
+        if free:
+            raise BuildError(
+                f"the {what} {text} uses {', '.join(free)}, which the model does not "
+                "compute (no equation determines it after index reduction). Write the "
+                f"{what} in terms of variables the model has, or add the equation that "
+                "defines it."
+            )
 
 
 def _output_nodes(model: IndexOneModel) -> list[Node]:

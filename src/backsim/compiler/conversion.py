@@ -161,7 +161,11 @@ def convert_cancellations(
                 + "\n".join(f"  - {c.message}" for c in done),
                 equations=tuple(reduced.equations[e].description for e in sj.rows),
             )
-        flat, conversion = _convert(reduced, sj, values, points)
+        try:
+            flat, conversion = _convert(reduced, sj, values, points)
+        except (np.linalg.LinAlgError, RuntimeError, ValueError, IndexError):
+            # The symbolic null vector could not be formed: say what was found.
+            raise _unconvertible(reduced, sj, list(range(len(sj.rows)))) from None
         done.append(conversion)
 
 
@@ -241,6 +245,8 @@ def _constant_null_vector(values: list[np.ndarray], scale: np.ndarray) -> np.nda
         vectors.append(left)
     first = vectors[0]
     k = first.shape[1]
+    if any(v.shape[1] != k for v in vectors):
+        return None  # the nullity changes between points (switches): not a constant vector
     # Rows on which the null space is independent (column-pivoted QR of its transpose).
     _, _, piv = scipy.linalg.qr(first.T, pivoting=True, mode="economic")
     pivots = sorted(int(i) for i in piv[:k])

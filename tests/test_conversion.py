@@ -171,3 +171,62 @@ def test_cancellation_with_variable_weights_gives_the_true_relative_degree() -> 
     forward = bs.Model(VaryingCancellation()).prescribe("u", Spline.from_result(res, "u"))
     fwd = bs.simulate(forward, 3.0, output_step=1e-3, init="start", rtol=1e-10, atol=1e-12)
     assert np.max(np.abs(fwd["y"] - res["y"])) < 1e-6
+
+
+class ScaledCancelling(bs.Component):
+    """The cancelling plant with its first equation in other units (times ``scale``)."""
+
+    def __init__(self, scale: float) -> None:
+        super().__init__("plant")
+        self.u = self.input("u")
+        self.y = self.output("y")
+        x1, x2 = self.variable("x1"), self.variable("x2")
+        self.equations(
+            scale * d(x1) == scale * (x2 + self.u), d(x2) == -x1 - self.u, self.y == x1 + x2
+        )
+
+
+@pytest.mark.parametrize("scale", [1e-12, 1e6, 1e12])
+def test_the_conversion_does_not_depend_on_the_units_of_an_equation(scale: float) -> None:
+    model = bs.Model(ScaledCancelling(scale)).prescribe(
+        "y", Filter(Step(1.0, start_time=0.1), order=3, f_cut=2.0)
+    )
+    sim = bs.build(model, 2.0, output_step=1e-2, init="start", rtol=1e-10, atol=1e-12)
+    assert sim.compilation.report()["differentiated"]["y"]["relative_degree"] == 2
+    res = sim.run()
+    assert np.max(np.abs(res["u"] + (res["der(y,2)"] + res["y"]) / 2)) < 1e-7
+
+
+class ParameterCancelling(bs.Component):
+    """``x2' = -x1 - k u``: u cancels in y' only for k = 1."""
+
+    def __init__(self, k: float = 1.0) -> None:
+        super().__init__("plant")
+        self.u = self.input("u")
+        self.y = self.output("y")
+        x1, x2 = self.variable("x1"), self.variable("x2")
+        k = self.parameter("k", k)
+        self.equations(d(x1) == x2 + self.u, d(x2) == -x1 - k * self.u, self.y == x1 + x2)
+
+
+def test_a_cancellation_that_holds_for_the_built_parameters_only_is_not_reused() -> None:
+    model = bs.Model(ParameterCancelling()).prescribe(
+        "y", Filter(Step(1.0, start_time=0.1), order=3, f_cut=2.0)
+    )
+    sim = bs.build(model, 2.0, output_step=1e-2, init="start", rtol=1e-10, atol=1e-12)
+    (conv,) = sim.compilation.cancellations
+    assert conv.parameters == (("k", 1.0),)
+    res = sim.run()
+    assert np.max(np.abs(res["u"] + (res["der(y,2)"] + res["y"]) / 2)) < 1e-7
+    with pytest.raises(bs.SimulationError) as err:
+        sim.run({"k": 2.0})
+    assert "k = 2 (built with 1)" in str(err.value) and "Build the simulator" in str(err.value)
+    # Built with k = 2 there is no cancellation: u reaches y' directly (relative degree 1,
+    # y' = x2 - x1 + (1 - k) u).
+    other = bs.build(
+        bs.Model(ParameterCancelling(2.0)).prescribe("y", Filter(Step(1.0, 0.1), 3, 2.0)),
+        2.0,
+        init="start",
+    )
+    assert other.compilation.cancellations == ()
+    assert other.compilation.report()["differentiated"]["y"]["relative_degree"] == 1

@@ -118,3 +118,28 @@ def test_a_divisor_made_of_parameters_is_checked_with_the_values_of_the_run() ->
     text = str(err.value)
     assert "der(v) is solved from" in text and "dividing by m" in text and "m = 0" in text
     assert sim.run({"m": 4.0})["x"][-1] == pytest.approx(np.cos(0.5), abs=1e-6)
+
+
+class TimeVaryingLoop(bs.Component):
+    """``(t + p) a + b = 1``, ``a - b = 0``: a's coefficient t + p is proven non-zero
+    for p = 1 and t >= 0, not for p = -1 (it vanishes at t = 1)."""
+
+    def __init__(self, p: float) -> None:
+        super().__init__("loop")
+        a, b = self.variable("a", start=0.5), self.variable("b", start=0.5)
+        x = self.variable("x", fixed=True)
+        p_ = self.parameter("p", p)
+        self.equations((bs.time + p_) * a + b == 1, a - b == 0, d(x) == a)
+
+
+def test_a_divisor_proven_for_the_build_values_is_proven_again_for_a_run() -> None:
+    sim = bs.build(bs.Model(TimeVaryingLoop(1.0)), 2.0, init="start")
+    assert sim.compilation.report()["loops"] == []  # a solved explicitly: t + 1 > 0
+    res = sim.run()
+    assert res["a"][-1] == pytest.approx(1 / (2.0 + 2.0))  # a = 1/(t + p + 1)
+    with pytest.raises(bs.SimulationError) as err:
+        sim.run({"p": -1.0})
+    assert "p = -1" in str(err.value) and "Build the simulator" in str(err.value)
+    other = bs.build(bs.Model(TimeVaryingLoop(-3.0)), 0.5, init="start")
+    assert other.compilation.report()["loops"]  # not provable: Newton
+    assert other.run()["a"][-1] == pytest.approx(1 / (0.5 - 3.0 + 1.0))

@@ -34,12 +34,14 @@ CASES = {"swing": (THETA_SWING, 0.0), "loop": (0.0, V_LOOP / L), "small": (math.
 class Pendulum(bs.Component):
     """As in test_pendulum.py; x and vx fixed, y and vy follow (y's start picks the branch)."""
 
-    def __init__(self, theta0: float, omega0: float, name: str = "pendulum"):
+    def __init__(
+        self, theta0: float, omega0: float, name: str = "pendulum", y_select: str = "default"
+    ):
         super().__init__(name)
         x0, y0 = L * math.sin(theta0), -L * math.cos(theta0)
         vx0, vy0 = L * math.cos(theta0) * omega0, L * math.sin(theta0) * omega0
         self.x = self.variable("x", start=x0, fixed=True, unit="m")
-        self.y = self.variable("y", start=y0, unit="m")
+        self.y = self.variable("y", start=y0, unit="m", state_select=y_select)
         self.vx = self.variable("vx", start=vx0, fixed=True, unit="m/s")
         self.vy = self.variable("vy", start=vy0, unit="m/s")
         self.lam = self.variable("lam", start=10.0, unit="N/m")
@@ -171,3 +173,22 @@ def test_state_switches_in_compiled_code_match_the_interpreted_run() -> None:
     assert len(res.stats["state_switches"]) == len(_run("loop", 1e-2).stats["state_switches"])
     again = sim.run()  # a rerun starts from the built state set and repeats the switches
     assert np.array_equal(again["x"], res["x"])
+
+
+@pytest.mark.parametrize("y_select", ["prefer", "avoid"])
+def test_a_state_preference_yields_where_it_becomes_singular(y_select: str) -> None:
+    # state_select is a preference for the choice, not a promise: the preferred state
+    # must give way where it cannot determine the other coordinate.
+    sim = bs.build(
+        bs.Model(Pendulum(*CASES["swing"], y_select=y_select)),
+        T_END,
+        output_step=1e-2,
+        rtol=1e-10,
+        atol=1e-12,
+        init="start",
+    )
+    res = sim.run()
+    theta, _ = pendulum_reference(res.time, *CASES["swing"])
+    assert res.complete and not res.warnings
+    assert np.max(np.abs(res["x"] - L * np.sin(theta))) < 1e-6
+    assert len(res.stats["state_switches"]) >= 4

@@ -248,7 +248,7 @@ def test_dask_cluster_gives_the_same_results(
 
 
 def test_failing_variants_are_recorded_and_the_sweep_goes_on(case: Any, tmp_path: Path) -> None:
-    # A negative area makes the inverse unstable; without an annulus (alpha = 0) the
+    # A negative area is refused (see below); without an annulus (alpha = 0) the
     # force balance cannot give p_B: the run is refused before it starts (the divisor
     # alpha*A_p is zero with this variant's values).
     grid = Design((parse_range("A_p=-7e-4:7.6e-4:2", case), parse_range("alpha=0:1:2", case)))
@@ -256,7 +256,10 @@ def test_failing_variants_are_recorded_and_the_sweep_goes_on(case: Any, tmp_path
     t = outcome.table.set_index(["A_p", "alpha"])
     assert len(t) == 4
     assert t["ok"].sum() == 1 and outcome.failed == 3
-    assert "unstable" in t.loc[(-7e-4, 1.0), "error"]
+    # (A negative area: the chamber volumes that the tearing divides by are no longer
+    # proven positive, and the variant is refused before it runs.)
+    assert "A_p = -0.0007" in t.loc[(-7e-4, 1.0), "error"]
+    assert "may divide by zero" in t.loc[(-7e-4, 1.0), "error"]
     refused = t.loc[(7.6e-4, 0.0), "error"]
     assert "p_B is solved from [eq. 12: force balance]" in refused and "alpha = 0" in refused
     good = t.loc[(7.6e-4, 1.0)]

@@ -157,21 +157,29 @@ def reselect_states(
     compiled: CompiledModel,
     point: Mapping[str, float],
     generated: Mapping[frozenset, CompiledModel] | None = None,
+    preferences: bool = True,
 ) -> CompiledModel | None:
     """The same model with its dummy derivatives chosen at ``point`` (symbol name ->
     value), generated like the original; None if that choice is the present one.
 
     ``generated``: models already generated, by their dummy derivatives (reused).
+    ``preferences``: honour ``state_select`` (where that choice is the present one, the
+    choice by conditioning alone is tried); False: by conditioning alone.
     Used during a run when the present choice becomes ill-conditioned (dynamic state
     selection, :mod:`backsim.compiler.dummy_derivatives`).
     """
     model = compiled.sorted.model
-    index1 = select_states(model.reduced, point=dict(point))
+    index1 = select_states(model.reduced, point=dict(point), preferences=preferences)
+    if index1.dummies == model.dummies and preferences:
+        # The preferred choice is the present one, but a watch said another set is far
+        # better conditioned here: the preference yields (Mattsson-Soderlind by
+        # conditioning alone).
+        index1 = select_states(model.reduced, point=dict(point), preferences=False)
     if index1.dummies == model.dummies:
         return None
     if generated is not None and index1.dummies in generated:
         return generated[index1.dummies]
-    return generate(sort_blocks(index1), compiled.init_mode)
+    return generate(sort_blocks(index1, compiled.sorted.t0), compiled.init_mode)
 
 
 def compile_model(model: Model, *, init: str = "steady", t0: float = 0.0) -> Compilation:
@@ -197,6 +205,6 @@ def compile_model(model: Model, *, init: str = "steady", t0: float = 0.0) -> Com
     check_derivative_counts(reduced)
     findings = check_smoothness(reduced)
     index1 = timed("dummy_derivatives", select_states, reduced, t0)
-    sorted_model = timed("blt", sort_blocks, index1)
+    sorted_model = timed("blt", sort_blocks, index1, t0)
     compiled = timed("codegen", generate, sorted_model, init)
     return Compilation(compiled, timings, findings, cancellations)

@@ -10,17 +10,27 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 
+import casadi as ca
 import networkx as nx
 
 from backsim.compiler.errors import StructuralError
-from backsim.compiler.intervals import Interval, Ranges
+from backsim.compiler.intervals import Interval, Ranges, excludes_zero
 from backsim.compiler.ir import Block, EquationInfo, FlatModel, IndexOneModel, Node, SortedModel
 from backsim.compiler.structure import maximum_matching
 from backsim.compiler.symbols import SymbolTable
 from backsim.compiler.tearing import tear
 
-__all__ = ["sort_blocks", "block_triangular", "sort_equations", "declared_ranges"]
+__all__ = [
+    "sort_blocks",
+    "block_triangular",
+    "sort_equations",
+    "declared_ranges",
+    "pivot_proofs",
+    "failed_proofs",
+    "PivotProofs",
+]
 
 
 def block_triangular(incidence: list[set[int]], n_vars: int) -> list[tuple[list[int], list[int]]]:
@@ -100,14 +110,18 @@ def sort_equations(
     return tuple(blocks)
 
 
-def declared_ranges(flat: FlatModel, t0: float = 0.0) -> dict[str, Interval]:
-    """Intervals the symbols stay in: parameters at their values, variables (order 0)
-    within their declared ``min``/``max`` (a bound may name a parameter), switch modes in
-    [0, 1], time from ``t0`` on. Derivatives are unbounded."""
+def declared_ranges(
+    flat: FlatModel, t0: float = 0.0, parameters: Mapping[str, float] | None = None
+) -> dict[str, Interval]:
+    """Intervals the symbols stay in: parameters at their values (``parameters``
+    overrides the declared ones, by name), variables (order 0) within their declared
+    ``min``/``max`` (a bound may name a parameter), switch modes in [0, 1], time from
+    ``t0`` on. Derivatives are unbounded."""
     values = {p.name: p.value for p in flat.parameters}
+    values.update(parameters or {})
     out: dict[str, Interval] = {}
     for sym, p in zip(flat.parameter_symbols, flat.parameters):
-        out[sym.name()] = (p.value, p.value)
+        out[sym.name()] = (values[p.name], values[p.name])
 
     def limit(bound, default: float) -> float:  # type: ignore[no-untyped-def]
         if bound is None:
@@ -124,14 +138,56 @@ def declared_ranges(flat: FlatModel, t0: float = 0.0) -> dict[str, Interval]:
     return out
 
 
-def sort_blocks(model: IndexOneModel) -> SortedModel:
-    """BLT-sort the index-1 model for its unknowns (states are inputs)."""
+def sort_blocks(model: IndexOneModel, t0: float = 0.0) -> SortedModel:
+    """BLT-sort the index-1 model for its unknowns (states are inputs); ``t0`` is the
+    start time (time-dependent pivots are proven for t >= t0)."""
     table = SymbolTable(model.flat)
     blocks = sort_equations(
         list(model.equations),
         list(model.unknowns),
         table,
         model.flat.node_name,
-        declared_ranges(model.flat),
+        declared_ranges(model.flat, t0),
     )
-    return SortedModel(model=model, blocks=blocks)
+    return SortedModel(model=model, blocks=blocks, t0=t0)
+
+
+@dataclass(frozen=True, eq=False)
+class PivotProofs:
+    """What the tearing of a sorted model relied on: in BLT order, each explicit solve
+    (``name = expr``) and, for each divisor made of variables, the coefficient that the
+    declared ranges proved non-zero (with the parameter values of the build)."""
+
+    steps: tuple[tuple[str, str, ca.SX], ...]  # ("define", name, expr) | ("prove", label, coef)
+
+
+def pivot_proofs(sorted_model: SortedModel) -> PivotProofs:
+    """The proofs behind ``sorted_model``'s explicit solves (:func:`failed_proofs`)."""
+    model = sorted_model.model
+    flat = model.flat
+    table = SymbolTable(flat)
+    safe = set(table.parameters)
+    steps: list[tuple[str, str, ca.SX]] = []
+    for b in sorted_model.blocks:
+        for i, node, expr in b.solved:
+            coef = ca.jacobian(model.equations[i].residual, table.symbol(node))
+            if any(s.name() not in safe for s in ca.symvar(coef)):
+                label = f"{flat.node_name(node)} from [{model.equations[i].description}]"
+                steps.append(("prove", label, coef))
+            steps.append(("define", table.symbol(node).name(), expr))
+    return PivotProofs(tuple(steps))
+
+
+def failed_proofs(
+    proofs: PivotProofs, sorted_model: SortedModel, parameters: Mapping[str, float]
+) -> list[str]:
+    """The explicit solves whose divisor is no longer proven non-zero with other
+    parameter values (the tearing was decided with the build's values)."""
+    ranges = Ranges(declared_ranges(sorted_model.model.flat, sorted_model.t0, parameters))
+    failed = []
+    for kind, name, expr in proofs.steps:
+        if kind == "define":
+            ranges.define(name, expr)
+        elif not excludes_zero(expr, ranges):
+            failed.append(name)
+    return failed

@@ -327,6 +327,44 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
     )
 
 
+def _abs_det(matrix: ca.SX) -> ca.SX | None:
+    """|det| of a square symbolic matrix, or None if too large to write out.
+
+    Rows with a constant non-zero entry are eliminated first (Gaussian elimination on
+    constant pivots keeps the expressions small: the rows of ``v = der(x)`` in a
+    mechanism); the rest, up to :data:`MAX_WATCHED_LOOP` rows, is expanded.
+    """
+    m = ca.SX(matrix)
+    rows, cols = list(range(m.size1())), list(range(m.size2()))
+    factor = 1.0
+    progress = True
+    while progress and rows:
+        progress = False
+        for r in rows:
+            pivot = next((c for c in cols if m[r, c].is_constant() and float(m[r, c]) != 0.0), None)
+            if pivot is None:
+                continue
+            e = float(m[r, pivot])
+            others = [c for c in cols if c != pivot]
+            for r2 in rows:
+                if r2 != r and not m[r2, pivot].is_zero():
+                    ratio = m[r2, pivot] / e
+                    for c in others:
+                        m[r2, c] = ca.simplify(m[r2, c] - ratio * m[r, c])
+                    m[r2, pivot] = 0
+            factor *= abs(e)
+            rows.remove(r)
+            cols.remove(pivot)
+            progress = True
+            break
+    if not rows:
+        return ca.SX(factor)
+    if len(rows) > MAX_WATCHED_LOOP:
+        return None
+    rest = m[rows, cols]
+    return factor * ca.fabs(ca.det(rest) if len(rows) > 1 else rest[0, 0])
+
+
 def _selection_watch(model: IndexOneModel, table: SymbolTable) -> tuple[list, list[str]]:
     """For each selection level with a choice (more candidates than equations, at most
     :data:`MAX_WATCHED_LOOP` equations): |det J_D| - SWITCH_RATIO |det J_D'| for each set
@@ -335,7 +373,7 @@ def _selection_watch(model: IndexOneModel, table: SymbolTable) -> tuple[list, li
     exprs, labels = [], []
     for level in model.levels:
         m = len(level.equations)
-        if len(level.candidates) <= m or m > MAX_WATCHED_LOOP:
+        if len(level.candidates) <= m:
             continue
         res = ca.vertcat(*[model.equations[e].residual for e in level.equations])
         jac = ca.jacobian(res, ca.vertcat(*[table.symbol(n) for n in level.candidates]))
@@ -343,18 +381,21 @@ def _selection_watch(model: IndexOneModel, table: SymbolTable) -> tuple[list, li
         jac = jac @ ca.diag(ca.DM(scale))
         chosen = [level.candidates.index(n) for n in level.dummies]
 
-        def det(idx: list[int], jac: ca.SX = jac, m: int = m) -> ca.SX:
-            sub = jac[:, idx]
-            return ca.det(sub) if m > 1 else sub[0, 0]
+        def det(idx: list[int], jac: ca.SX = jac) -> ca.SX | None:
+            return _abs_det(jac[:, idx])
 
         now = det(chosen)
+        if now is None:
+            continue
         for k in range(m):
             for j in range(len(level.candidates)):
                 if j in chosen:
                     continue
                 other = [*chosen[:k], j, *chosen[k + 1 :]]
                 alt = det(sorted(other))
-                g = ca.fabs(now) - SWITCH_RATIO * ca.fabs(alt)
+                if alt is None:
+                    continue
+                g = now - SWITCH_RATIO * alt
                 if g.is_constant():
                     continue
                 exprs.append(g)
@@ -444,7 +485,9 @@ def _initialization(
     equations = list(model.equations) + conditions
     nodes = sorted(set(states) | set(model.unknowns))
     try:
-        blocks = sort_equations(equations, nodes, table, flat.node_name, declared_ranges(flat))
+        blocks = sort_equations(
+            equations, nodes, table, flat.node_name, declared_ranges(flat, sorted_model.t0)
+        )
     except BuildError as err:
         raise BuildError(
             "the initialization problem is singular: the initial conditions "

@@ -31,6 +31,7 @@ DAEs", BIT 41 (2001).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from fractions import Fraction
 
@@ -38,7 +39,9 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
+from backsim.compiler.blt import declared_ranges
 from backsim.compiler.errors import StructuralError
+from backsim.compiler.intervals import Interval, divisions_safe
 from backsim.compiler.ir import EquationInfo, FlatModel, Node, ReducedModel
 from backsim.compiler.pantelides import reduce_index
 from backsim.compiler.sampling import (
@@ -54,6 +57,9 @@ __all__ = ["Cancellation", "SystemJacobian", "system_jacobian", "convert_cancell
 
 #: Default limit on conversions per model (each removes one cancellation).
 MAX_CONVERSIONS = 20
+#: Points drawn; the first four where the Jacobian is finite are used (a point may
+#: leave the domain of a function, e.g. the sqrt of a negative level).
+SAMPLES = 12
 
 
 @dataclass(frozen=True)
@@ -63,6 +69,9 @@ class Cancellation:
     replaced: str  # description of the replaced equation
     combination: str  # the new equation, as a combination of the old ones
     cancelled: tuple[str, ...]  # highest derivatives whose coefficients cancel
+    #: Parameters (name, value at the build) the cancellation holds for only: a run with
+    #: other values needs a new build (checked by the simulator).
+    parameters: tuple[tuple[str, float], ...] = ()
 
     @property
     def message(self) -> str:
@@ -139,12 +148,13 @@ def convert_cancellations(
         if not sj.rows or len(sj.rows) != len(sj.columns):
             return reduced, tuple(done)
         base = start_point(reduced, t0)
-        sampled = random_points(reduced, base, n=4)
+        sampled = random_points(reduced, base, n=SAMPLES)
         finite = [
             (m, p)
             for m, p in zip(evaluate(sj.matrix, sampled, "system_jacobian"), sampled)
             if np.all(np.isfinite(m))
         ]
+        finite = finite[:4]
         if len(finite) < 2:
             return reduced, tuple(done)  # no finite sample: left to the run-time checks
         values, points = [m for m, _ in finite], [p for _, p in finite]
@@ -180,7 +190,10 @@ def _convert(
     scale = node_scale(reduced, sj.columns)
     u = _constant_null_vector(values, scale)
     if u is None:
-        coefficients, support = _symbolic_null_vector(sj, values, scale)
+        found = _symbolic_null_vector(sj, values, scale, declared_ranges(flat))
+        if found is None:
+            raise _unconvertible(reduced, sj, list(range(len(sj.rows))), weights=True)
+        coefficients, support = found
     else:
         support = [i for i in range(len(sj.rows)) if u[i] != 0.0]
         coefficients = [ca.SX(float(u[i])) for i in support]
@@ -206,6 +219,7 @@ def _convert(
         combination = combination + part
     # Remove every node whose coefficient vanishes identically (the cancelled ones).
     cancelled: list[str] = []
+    depends: set[tuple[str, float]] = set()
     for node in sorted(table.nodes_in(combination)):
         sym = table.symbol(node)
         grads = evaluate(ca.jacobian(combination, sym), points, "cancelled")
@@ -219,6 +233,18 @@ def _convert(
             default=0.0,
         )
         if all(np.all(np.isfinite(g)) and np.max(np.abs(g)) <= 1e-10 * size for g in grads):
+            grad = ca.jacobian(combination, sym)
+            moved = evaluate(grad, _other_parameters(flat, points), "cancelled_elsewhere")
+            if not all(np.all(np.abs(g) <= 1e-10 * max(size, 1e-300)) for g in moved):
+                # It cancels only for the build's parameter values (k = 1 in x2' = -x1 - k u).
+                used = {x.name() for x in ca.symvar(grad)} | {
+                    x.name() for i in support for x in ca.symvar(flat.equations[i].residual)
+                }
+                depends.update(
+                    (pi.name, pi.value)
+                    for pi, ps in zip(flat.parameters, flat.parameter_symbols)
+                    if ps.name() in used
+                )
             combination = ca.substitute(combination, sym, ca.SX(0))
             if node in sj.columns:
                 cancelled.append(flat.node_name(node))
@@ -231,7 +257,20 @@ def _convert(
     equations = list(flat.equations)
     equations[l_row] = new
     converted = replace(flat, symbols=table.frozen(), equations=tuple(equations))
-    return converted, Cancellation(old.description, label, tuple(cancelled))
+    return converted, Cancellation(old.description, label, tuple(cancelled), tuple(sorted(depends)))
+
+
+def _other_parameters(flat: FlatModel, points: list[dict[str, float]]) -> list[dict[str, float]]:
+    """The sample points with every parameter moved by up to 30 % (and 0.1 absolute)."""
+    rng = np.random.default_rng(1988)
+    out = []
+    for point in points:
+        moved = dict(point)
+        for ps in flat.parameter_symbols:
+            v = point.get(ps.name(), 0.0)
+            moved[ps.name()] = v * (1 + 0.3 * rng.uniform(-1, 1)) + 0.1 * rng.uniform(-1, 1)
+        out.append(moved)
+    return out
 
 
 def _constant_null_vector(values: list[np.ndarray], scale: np.ndarray) -> np.ndarray | None:
@@ -256,42 +295,57 @@ def _constant_null_vector(values: list[np.ndarray], scale: np.ndarray) -> np.nda
         if abs(np.linalg.det(block)) < 1e-14:
             return None
         canon.append((basis @ np.linalg.solve(block, np.eye(k)))[:, 0])
-    ref = canon[0]
-    if any(np.max(np.abs(v - ref)) > 1e-7 * np.max(np.abs(ref)) for v in canon[1:]):
+    # Compare and threshold each entry by its row's size (an equation multiplied by
+    # 1e12 has a null-vector entry 1e-12 times smaller, and it counts as much).
+    size = np.max(np.abs(values[0]) * scale, axis=1)
+    size[~(size > 0)] = 1.0
+    weighted = [v * size for v in canon]
+    ref = weighted[0]
+    if any(np.max(np.abs(v - ref)) > 1e-7 * np.max(np.abs(ref)) for v in weighted[1:]):
         return None
-    out = ref / ref[np.argmax(np.abs(ref))]
-    out[np.abs(out) < 1e-9] = 0.0
+    out = canon[0] / canon[0][np.argmax(np.abs(ref))]
+    out[np.abs(ref) < 1e-9 * np.max(np.abs(ref))] = 0.0
     return np.array([_snap(x) for x in out])
 
 
 def _snap(x: float) -> float:
     """A coefficient that is a simple fraction to 1e-10 is taken exactly."""
     f = Fraction(x).limit_denominator(1000)
-    return float(f) if abs(float(f) - x) <= 1e-10 * max(1.0, abs(x)) else x
+    return float(f) if abs(float(f) - x) <= 1e-10 * abs(x) else x
 
 
 def _symbolic_null_vector(
-    sj: SystemJacobian, values: list[np.ndarray], scale: np.ndarray
-) -> tuple[list[ca.SX], list[int]]:
-    """``u`` with ``u^T J = 0`` solved symbolically on the support found numerically."""
+    sj: SystemJacobian,
+    values: list[np.ndarray],
+    scale: np.ndarray,
+    ranges: Mapping[str, Interval],
+) -> tuple[list[ca.SX], list[int]] | None:
+    """``u`` with ``u^T J = 0`` solved symbolically on the support found numerically,
+    with ``u_lead = 1``; None if every choice of the lead row gives weights that may
+    divide by zero within the declared ranges (the conversion would then hold only
+    where they do not)."""
     _, left, _ = numerical_rank(values[0], scale)
-    w = left[:, 0]
+    size = np.max(np.abs(values[0]) * scale, axis=1)
+    size[~(size > 0)] = 1.0
+    w = left[:, 0] * size  # each entry weighted by its row's size
     support = [i for i in range(len(w)) if abs(w[i]) > 1e-9 * np.max(np.abs(w))]
-    lead = max(support, key=lambda i: (-sj.orders[i], abs(w[i])))
-    rest = [i for i in support if i != lead]
-    if not rest:
-        return [ca.SX(1.0)], [lead]
-    # Columns on which the other rows are independent (column-pivoted QR).
-    j_rest = values[0][rest, :] * scale
-    _, _, piv = scipy.linalg.qr(j_rest, pivoting=True, mode="economic")
-    cols = sorted(int(j) for j in piv[: len(rest)])
-    a = sj.matrix[rest, cols]
-    b = sj.matrix[lead, cols]
-    ur = ca.solve(a.T, -b.T)
-    coefficients = []
-    for i in support:
-        coefficients.append(ca.SX(1.0) if i == lead else ur[rest.index(i)])
-    return coefficients, support
+    c = min(sj.orders[i] for i in support)
+    leads = sorted((i for i in support if sj.orders[i] == c), key=lambda i: -abs(w[i]))
+    for lead in leads:
+        rest = [i for i in support if i != lead]
+        if not rest:
+            return [ca.SX(1.0)], [lead]
+        # Columns on which the other rows are independent (column-pivoted QR).
+        j_rest = values[0][rest, :] * scale
+        _, _, piv = scipy.linalg.qr(j_rest, pivoting=True, mode="economic")
+        cols = sorted(int(j) for j in piv[: len(rest)])
+        a = sj.matrix[rest, cols]
+        b = sj.matrix[lead, cols]
+        ur = ca.simplify(ca.solve(a.T, -b.T))
+        if all(divisions_safe(ur[k], ranges) for k in range(len(rest))):
+            coefficients = [ca.SX(1.0) if i == lead else ur[rest.index(i)] for i in support]
+            return coefficients, support
+    return None
 
 
 def _rank(matrix: np.ndarray, scale: np.ndarray) -> int | None:
@@ -315,13 +369,19 @@ def _term(coef: ca.SX, order: int, description: str) -> str:
 
 
 def _unconvertible(
-    reduced: ReducedModel, sj: SystemJacobian, support: list[int]
+    reduced: ReducedModel, sj: SystemJacobian, support: list[int], weights: bool = False
 ) -> StructuralError:
     flat = reduced.flat
     eqs = tuple(reduced.equations[sj.rows[i]].description for i in support)
     return StructuralError(
         "the highest derivatives of these equations are linearly dependent for every value "
-        "of the variables (a cancellation), and no linear combination removes it:\n"
+        "of the variables (a cancellation), and no linear combination removes it"
+        + (
+            " with weights that stay finite within the declared min/max of the variables"
+            if weights
+            else ""
+        )
+        + ":\n"
         + "\n".join(f"  - {e}" for e in eqs)
         + "\nRewrite one of them without the dependent part (e.g. replace it by a "
         "combination in which the highest derivatives cancel).",

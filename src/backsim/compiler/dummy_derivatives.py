@@ -34,12 +34,17 @@ _PREFERENCE = {"prefer": 1e-3, "default": 1.0, "avoid": 1e3}
 
 
 def select_states(
-    reduced: ReducedModel, t0: float = 0.0, point: dict[str, float] | None = None
+    reduced: ReducedModel,
+    t0: float = 0.0,
+    point: dict[str, float] | None = None,
+    preferences: bool = True,
 ) -> IndexOneModel:
     """Choose dummy derivatives and states; returns the index-1 model.
 
     ``point``: symbol name -> value where the choice is made (default: the start values
     at ``t0``); during a run, the values where the previous choice became ill-conditioned.
+    ``preferences``: honour ``state_select="prefer"/"avoid"``; without, the choice is
+    by conditioning alone (a preferred state that has become singular must yield).
     """
     flat = reduced.flat
     table = SymbolTable(flat)
@@ -67,7 +72,7 @@ def select_states(
         }
     )
     while group:
-        chosen = _choose(group, cands, reduced, table, point)
+        chosen = _choose(group, cands, reduced, table, point, preferences)
         dummies.update(chosen)
         levels.append(SelectionLevel(tuple(group), tuple(cands), tuple(chosen)))
         depth += 1
@@ -103,6 +108,7 @@ def _choose(
     reduced: ReducedModel,
     table: SymbolTable,
     point: dict[str, float],
+    preferences: bool = True,
 ) -> list[Node]:
     """Pick ``len(group)`` candidates with a well-conditioned Jacobian submatrix."""
     flat = reduced.flat
@@ -115,7 +121,11 @@ def _choose(
         )
     jac = _numeric_jacobian(group, cands, reduced, table, point)
     weights = np.array(
-        [flat.variables[v].nominal * _PREFERENCE[flat.variables[v].state_select] for v, _ in cands]
+        [
+            flat.variables[v].nominal
+            * (_PREFERENCE[flat.variables[v].state_select] if preferences else 1.0)
+            for v, _ in cands
+        ]
     )
     chosen = _pivot_columns(jac * weights, m)
     if chosen is None:

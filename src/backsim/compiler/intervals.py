@@ -15,7 +15,15 @@ from collections.abc import Mapping
 
 import casadi as ca
 
-__all__ = ["Interval", "Ranges", "bounds", "excludes_zero", "intersect", "EVERYTHING"]
+__all__ = [
+    "Interval",
+    "Ranges",
+    "bounds",
+    "excludes_zero",
+    "divisions_safe",
+    "intersect",
+    "EVERYTHING",
+]
 
 Interval = tuple[float, float]
 EVERYTHING: Interval = (-math.inf, math.inf)
@@ -71,6 +79,24 @@ def intersect(a: Interval, b: Interval) -> Interval:
     an expression win over a declared range the model breaks)."""
     lo, hi = max(a[0], b[0]), min(a[1], b[1])
     return (lo, hi) if lo <= hi else b
+
+
+def divisions_safe(expr: ca.SX, known: Mapping[str, Interval]) -> bool:
+    """True if no division in ``expr`` can divide by zero when each symbol lies in its
+    interval (the expression itself may still be unbounded)."""
+    stack, seen = [expr], set()
+    while stack:
+        e = stack.pop()
+        key = e.element_hash()
+        if key in seen or e.is_constant() or e.is_symbolic():
+            continue
+        seen.add(key)
+        if e.op() == ca.OP_DIV and not excludes_zero(e.dep(1), known):
+            return False
+        if e.op() == ca.OP_INV and not excludes_zero(e.dep(0), known):
+            return False
+        stack.extend(e.dep(i) for i in range(e.n_dep()))
+    return True
 
 
 def bounds(expr: ca.SX, known: Mapping[str, Interval]) -> Interval:
@@ -171,6 +197,8 @@ def _trig(f, a: Interval) -> Interval:  # type: ignore[no-untyped-def]
     lo, hi = a
     if not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo >= 2 * math.pi:
         return (-1.0, 1.0)
+    if max(math.ulp(lo), math.ulp(hi)) > 1e-3:
+        return (-1.0, 1.0)  # angles so large that their phase is lost in round-off
     # Extremes at the ends or at the critical points k*pi/2 inside.
     values = [f(lo), f(hi)]
     k = math.ceil(lo / (math.pi / 2))

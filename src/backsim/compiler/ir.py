@@ -229,3 +229,5 @@ class SortedModel:
 
     model: IndexOneModel
     blocks: tuple[Block, ...] = field(default=())
+    #: Start time [s]: the interval arithmetic of the tearing pivots assumes t >= t0.
+    t0: float = 0.0

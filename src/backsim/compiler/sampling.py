@@ -99,7 +99,8 @@ def random_points(
     modes all on at the first point and drawn at random at the others (a valve closed at
     the start must not make its Jacobian look singular everywhere).
 
-    The seed is fixed: a build is reproducible.
+    Variables with a declared ``min``/``max`` are drawn inside it. The seed is fixed: a
+    build is reproducible.
     """
     flat = reduced.flat
     rng = np.random.default_rng(seed)
@@ -109,15 +110,36 @@ def random_points(
     time_name = flat.time.name()
     modes = [m.symbol.name() for m in flat.modes]
     points = []
+    ranges = _declared(reduced)
     for k in range(n):
         point = dict(base)
         for name, scale in nominal.items():
-            point[name] = base.get(name, 0.0) + scale * rng.uniform(-1.0, 1.0)
+            lo, hi = ranges.get(name, (-np.inf, np.inf))
+            centre = min(max(base.get(name, 0.0), lo), hi)
+            a, b = max(centre - scale, lo), min(centre + scale, hi)
+            point[name] = rng.uniform(a, b) if a < b else centre
         point[time_name] = base.get(time_name, 0.0) + rng.uniform(0.0, 1.0)
         for name in modes:
             point[name] = 1.0 if k == 0 else float(rng.integers(0, 2))
         points.append(point)
     return points
+
+
+def _declared(reduced: ReducedModel) -> dict[str, tuple[float, float]]:
+    """Declared min/max of the variables (order 0), bounds named by parameters resolved:
+    samples stay inside the domain the model is written for (sqrt of a level >= 0)."""
+    flat = reduced.flat
+    values = {p.name: p.value for p in flat.parameters}
+    out = {}
+    for info, syms in zip(flat.variables, flat.symbols):
+        lo = values.get(info.min) if isinstance(info.min, str) else info.min
+        hi = values.get(info.max) if isinstance(info.max, str) else info.max
+        if syms and (lo is not None or hi is not None):
+            out[syms[0].name()] = (
+                -np.inf if lo is None else float(lo),
+                np.inf if hi is None else float(hi),
+            )
+    return out
 
 
 def evaluate(

@@ -90,7 +90,13 @@ def diagnosis(
     off = [m.text for m, on in zip(flat.modes, point.modes) if not on]
     size = f"size {now[worst]:.3g}, {reference.get(worst, float('nan')):.3g} at the start"
     if ratio <= 1e-3:
-        text = f" The inverse ceases to exist there: {worst} has become singular ({size})."
+        flat = compiled.sorted.model.flat
+        known = flat.known_index
+        backward = any(
+            v.causality == "input" and i not in known for i, v in enumerate(flat.variables)
+        )
+        subject = "The inverse ceases to exist there" if backward else "The model is singular there"
+        text = f" {subject}: {worst} has become singular ({size})."
     else:
         text = f" Closest to singular there: {worst} ({size})."
     if off:

@@ -127,7 +127,15 @@ def _refuse_if_singular(
         return
     text = lost_influence(compiled, w, p_all, t0, xs0)
     if text:
-        raise NotInvertibleError(f"the inverse cannot start: {text}", time=t0)
+        raise NotInvertibleError(f"{_subject(compiled)} cannot start: {text}", time=t0)
+
+
+def _subject(compiled: CompiledModel) -> str:
+    """ "the inverse" for a backward model (some freed input), else "the model"."""
+    flat = compiled.sorted.model.flat
+    known = flat.known_index
+    freed = any(v.causality == "input" and i not in known for i, v in enumerate(flat.variables))
+    return "the inverse" if freed else "the model"
 
 
 def check_invertible(
@@ -145,7 +153,7 @@ def check_invertible(
         on[compiled.n_parameters + 1 :] = 1.0
         if len(on) > compiled.n_parameters + 1 and not lost_influence(compiled, w, on, t0, xs0):
             return
-        raise NotInvertibleError(f"the inverse cannot start: {text}", time=t0)
+        raise NotInvertibleError(f"{_subject(compiled)} cannot start: {text}", time=t0)
 
 
 def consistent_start(

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from backsim.compiler.errors import BuildError
 from backsim.simulate.capture import captured_output
 from backsim.simulate.diagnostics import (
     RUN_RANK_TOL,
@@ -156,6 +157,8 @@ class Run:
         if sim.info.get("backward") and sim.options.check_stability:
             zero_dynamics(c, self.point(t0, y), sim.info, initial=True)
         self._record_now(t0, y)
+        if self._watch_negative(t0, y):  # the built choice is poor at the start values
+            y = self._reselect(t0, y, preferences=False)
         return y
 
     def _segment(self, k: int, a: float, b: float, y: np.ndarray) -> np.ndarray:
@@ -463,7 +466,18 @@ class Run:
                 time=t,
             )
 
-    def _reselect(self, t: float, y: np.ndarray) -> np.ndarray:
+    def _watch_negative(self, t: float, y: np.ndarray) -> bool:
+        """Whether an alternative state set is already far better at ``(t, y)``: its
+        watch would never change sign, so the choice is made again now."""
+        c = self.c
+        if not c.state_watch_labels:
+            return False
+        x, z = self.split(y)
+        with np.errstate(all="ignore"):
+            g = np.asarray(c.state_watch(t, x, z, self.p_all()), dtype=float).ravel()
+        return bool(np.any(g < 0))
+
+    def _reselect(self, t: float, y: np.ndarray, preferences: bool = True) -> np.ndarray:
         """Dynamic state selection at ``t``: choose the dummy derivatives again at the
         present values, carry the point over to the new state set and restart there.
         Returns the new solver vector (the old one if the choice stays)."""
@@ -477,11 +491,19 @@ class Run:
         point.update({s.name(): v for s, v in zip(flat.parameter_symbols, self.p.tolist())})
         point.update({m.symbol.name(): v for m, v in zip(flat.modes, self.modes.tolist())})
         point[flat.time.name()] = t
-        self._pending.append((t, y.copy()))
-        self._flush()  # rows so far belong to the old state set
-        new = sim.switch_states(point)
+        self._flush()  # rows so far belong to the old state set (no row at the switch)
+        try:
+            new = sim.switch_states(point, preferences)
+        except BuildError as err:
+            raise SimulationError(
+                f"at t = {t:.6g} s the chosen states ({', '.join(c.state_names)}) became "
+                f"ill-conditioned, and choosing again failed: {err} Results up to "
+                f"t = {t:.6g} s are kept.",
+                time=t,
+            ) from None
         if new is None:
             return y
+        sim.check_parameter_divisors(self.p)
         self.c = new
         w = out[new.init_from_outputs]
         x_new = np.concatenate([w[list(new.init_state_pos)], xu[c.n_model_states :]])
@@ -493,6 +515,10 @@ class Run:
             {"time": t, "states": new.state_names, "previous": c.state_names}
         )
         self.health0 = health(new, self.point(t, y_new))
+        if preferences and self._watch_negative(t, y_new):
+            # The preferred set is worse than a watched alternative already: choose by
+            # conditioning alone (its watches start positive).
+            return self._reselect(t, y_new, preferences=False)
         self._begin(t, y_new)
         return y_new
 
@@ -503,7 +529,7 @@ class Run:
         lost = self._lost_influence(t, y, exact=True)
         if not lost:
             return
-        self._pending.append((t, y.copy()))
+        # No row at the singular point itself: the freed inputs are undetermined there.
         self._flush()
         raise NotInvertibleError(
             f"the run stops at t = {t:.6g} s: {lost} Results up to t = {t:.6g} s are kept.",

@@ -18,6 +18,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from backsim.compiler import Compilation, reselect_states
+from backsim.compiler.blt import PivotProofs, failed_proofs, pivot_proofs
 from backsim.compiler.codegen import CompiledModel
 from backsim.compiler.errors import BuildError, internal_error_text, raised_outside
 from backsim.simulate import native
@@ -88,6 +89,7 @@ class Simulator:
         #: Why compiled code is not used, if it was asked for ("" otherwise).
         self.jit_note = ""
         self._jit = jit_default() if options.jit is None else bool(options.jit)
+        self._proofs: dict[int, PivotProofs] = {}
         self._library = None
         self.functions: ModelFunctions
         self.solver: Integrator
@@ -134,6 +136,7 @@ class Simulator:
                 if warn and self.options.jit:
                     warnings.warn(self.jit_note, JitNote, stacklevel=3)
         o = self.options
+        self._proofs[id(compiled)] = pivot_proofs(compiled.sorted)  # no symbolic work per run
         machine = _Machine(compiled, functions, library)
         machine.solver = self._integrator(machine, o.rtol, o.atol, o.max_num_steps)
         self._variants[key] = machine
@@ -146,12 +149,14 @@ class Simulator:
         self.solver = machine.solver
         self._machine_now = machine
 
-    def switch_states(self, point: Mapping[str, float]) -> CompiledModel | None:
+    def switch_states(
+        self, point: Mapping[str, float], preferences: bool = True
+    ) -> CompiledModel | None:
         """Choose the dummy derivatives again at ``point`` (symbol name -> value) and use
         that state set from now on; None if the choice does not change (dynamic state
         selection, :func:`backsim.compiler.reselect_states`)."""
         known = {key: m.compiled for key, m in self._variants.items()}
-        compiled = reselect_states(self.compiled, point, known)
+        compiled = reselect_states(self.compiled, point, known, preferences)
         if compiled is None:
             return None
         key = frozenset(compiled.sorted.model.dummies)
@@ -302,7 +307,7 @@ class Simulator:
         bounds = np.array(
             [by_name[raw] if isinstance(raw, str) else float(raw) for _, _, raw in self.bounds]
         )
-        self._check_pivots(p)
+        self.check_parameter_divisors(p, self._default.compiled)
         self._use(self._default)
         run = Run(self, p, bounds)
         try:
@@ -320,9 +325,53 @@ class Simulator:
             self._use(self._default)  # the next run starts from the built state set
         return self._result(run, tic, complete=True, message="")
 
-    def _check_pivots(self, p: np.ndarray) -> None:
-        """Divisors made of parameters must not vanish with this run's values."""
-        c = self._default.compiled
+    def _check_cancellations(self, p: np.ndarray) -> None:
+        """A cancellation found with the build's parameter values holds for those only."""
+        values = dict(zip(self.compiled.parameter_names, p.tolist()))
+        for conv in self.compilation.cancellations:
+            changed = [(n, v0, values[n]) for n, v0 in conv.parameters if values.get(n, v0) != v0]
+            if changed:
+                what = ", ".join(f"{n} = {v:g} (built with {v0:g})" for n, v0, v in changed)
+                raise SimulationError(
+                    f"the model was converted for a cancellation ({', '.join(conv.cancelled)} "
+                    f"cancel in {conv.combination}) that holds only for the parameter values "
+                    f"of the build; this run has {what}. Build the simulator with these "
+                    "values (bs.build): its structure (relative degree, states) may differ.",
+                    time=self.options.t_start,
+                )
+
+    def _check_proofs(self, p: np.ndarray, c: CompiledModel) -> None:
+        """Divisors proven non-zero with the build's parameter values must stay proven
+        with this run's (checked only where the values differ)."""
+        if np.array_equal(p, c.parameter_values):
+            return
+        key = id(c)
+        if key not in self._proofs:  # (prepared with the machine; symbolic work)
+            self._proofs[key] = pivot_proofs(c.sorted)
+        values = dict(zip(c.parameter_names, p.tolist()))
+        failed = failed_proofs(self._proofs[key], c.sorted, values)
+        if failed:
+            changed = ", ".join(
+                f"{n} = {v:g}"
+                for n, v, v0 in zip(c.parameter_names, p.tolist(), c.parameter_values.tolist())
+                if v != v0
+            )
+            raise SimulationError(
+                "with the parameter values of this run (" + changed + ") the tearing of the "
+                "model may divide by zero: it was proven safe for the values of the build, "
+                "but these divisors can vanish now: " + "; ".join(failed) + ". Build the "
+                "simulator with these values (bs.build), so that the tearing avoids them.",
+                time=self.options.t_start,
+            )
+
+    def check_parameter_divisors(
+        self, p: np.ndarray, compiled: CompiledModel | None = None
+    ) -> None:
+        """Divisors made of parameters must not vanish with this run's values ``p`` (of
+        ``compiled``, default: the state set in use); raises :class:`SimulationError`."""
+        c = compiled or self.compiled
+        self._check_cancellations(p)
+        self._check_proofs(p, c)
         if not c.parameter_pivot_labels:
             return
         with np.errstate(all="ignore"):

@@ -39,7 +39,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from backsim.compiler.blt import declared_ranges
+from backsim.compiler.blt import block_triangular, declared_ranges
 from backsim.compiler.errors import StructuralError
 from backsim.compiler.intervals import Interval, divisions_safe
 from backsim.compiler.ir import EquationInfo, FlatModel, Node, ReducedModel
@@ -93,6 +93,18 @@ class SystemJacobian:
     columns: tuple[Node, ...]
     matrix: ca.SX
     orders: tuple[int, ...]  # c_i: differentiations of each row's original equation
+    #: The original equation of each row (all of them in order, or a diagonal block's).
+    originals: tuple[int, ...] = ()
+
+    def block(self, rows: list[int], cols: list[int]) -> SystemJacobian:
+        """The diagonal block on ``rows`` x ``cols`` (positions in this matrix)."""
+        return SystemJacobian(
+            rows=tuple(self.rows[i] for i in rows),
+            columns=tuple(self.columns[j] for j in cols),
+            matrix=self.matrix[rows, cols],
+            orders=tuple(self.orders[i] for i in rows),
+            originals=tuple(self.originals[i] for i in rows),
+        )
 
 
 def system_jacobian(reduced: ReducedModel) -> SystemJacobian:
@@ -112,6 +124,7 @@ def system_jacobian(reduced: ReducedModel) -> SystemJacobian:
         columns=columns,
         matrix=ca.jacobian(residuals, x),
         orders=tuple(reduced.differentiations),
+        originals=tuple(range(len(rows))),
     )
 
 
@@ -159,11 +172,20 @@ def convert_cancellations(
             return reduced, tuple(done)  # no finite sample: left to the run-time checks
         values, points = [m for m, _ in finite], [p for _, p in finite]
         scale = node_scale(reduced, sj.columns)
-        ranks = [_rank(m, scale) for m in values]
-        usable = [(m, p) for m, p, r in zip(values, points, ranks) if r is not None]
-        if len(usable) < 2 or any(r == len(sj.rows) for r in ranks):
-            return reduced, tuple(done)  # regular somewhere (or not measurable): no cancellation
-        values, points = [m for m, _ in usable], [p for _, p in usable]
+        # det J is the product of the determinants of its BLT diagonal blocks: check each
+        # block (small and cheap; TNP's block version converts a singular block).
+        singular = None
+        for rows, cols in _diagonal_blocks(sj):
+            sub = [m[np.ix_(rows, cols)] for m in values]
+            ranks = [_rank(m, scale[cols]) for m in sub]
+            usable = [(m, p) for m, p, r in zip(sub, points, ranks) if r is not None]
+            if len(usable) >= 2 and not any(r == len(rows) for r in ranks):
+                singular = (sj.block(rows, cols), usable)
+                break
+        if singular is None:
+            return reduced, tuple(done)  # regular somewhere (or not measurable)
+        sj = singular[0]
+        values, points = [m for m, _ in singular[1]], [p for _, p in singular[1]]
         if len(done) >= max_conversions:
             raise StructuralError(
                 f"the model still has a cancellation after {len(done)} conversions "
@@ -209,11 +231,11 @@ def _convert(
     derived = []
     terms = []
     for i, coef in zip(support, coefficients):
-        residual = flat.equations[i].residual
+        residual = flat.equations[sj.originals[i]].residual
         for _ in range(sj.orders[i] - c):
             residual = table.time_derivative(residual, flat.time)
         derived.append(coef * residual)
-        terms.append(_term(coef, sj.orders[i] - c, flat.equations[i].description))
+        terms.append(_term(coef, sj.orders[i] - c, flat.equations[sj.originals[i]].description))
     combination = ca.SX(0)
     for part in derived:
         combination = combination + part
@@ -238,7 +260,9 @@ def _convert(
             if not all(np.all(np.abs(g) <= 1e-10 * max(size, 1e-300)) for g in moved):
                 # It cancels only for the build's parameter values (k = 1 in x2' = -x1 - k u).
                 used = {x.name() for x in ca.symvar(grad)} | {
-                    x.name() for i in support for x in ca.symvar(flat.equations[i].residual)
+                    x.name()
+                    for i in support
+                    for x in ca.symvar(flat.equations[sj.originals[i]].residual)
                 }
                 depends.update(
                     (pi.name, pi.value)
@@ -251,6 +275,7 @@ def _convert(
     combination = ca.simplify(combination)
     if not cancelled:
         raise _unconvertible(reduced, sj, support)
+    l_row = sj.originals[l_row]  # (a position in the block: the original equation)
     old = flat.equations[l_row]
     label = " + ".join(terms)
     new = EquationInfo(combination, label, old.component, l_row, 0)
@@ -346,6 +371,19 @@ def _symbolic_null_vector(
             coefficients = [ca.SX(1.0) if i == lead else ur[rest.index(i)] for i in support]
             return coefficients, support
     return None
+
+
+def _diagonal_blocks(sj: SystemJacobian) -> list[tuple[list[int], list[int]]]:
+    """Rows and columns of the diagonal blocks of the system Jacobian's BLT form."""
+    sp = sj.matrix.sparsity()
+    rows, cols = sp.get_triplet()
+    incidence: list[set[int]] = [set() for _ in range(len(sj.rows))]
+    for r, c in zip(rows, cols):
+        incidence[r].add(c)
+    try:
+        return block_triangular(incidence, len(sj.columns))
+    except ValueError:  # structurally singular: checked as one block
+        return [(list(range(len(sj.rows))), list(range(len(sj.columns))))]
 
 
 def _rank(matrix: np.ndarray, scale: np.ndarray) -> int | None:

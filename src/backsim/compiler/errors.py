@@ -55,6 +55,8 @@ def raised_outside(err: BaseException) -> bool:
     """
     if isinstance(err, (KeyboardInterrupt, SystemExit, GeneratorExit)):
         return False
+    if isinstance(err, (RecursionError, MemoryError)):
+        return True  # a model too large for a recursive algorithm: never a raw traceback
     frames = traceback.extract_tb(err.__traceback__)
     if not frames:
         return False

@@ -13,6 +13,8 @@ A fixed variable that the other equations already determine is an error.
 
 from __future__ import annotations
 
+import sys
+
 import casadi as ca
 
 from backsim.compiler.errors import BuildError
@@ -56,8 +58,14 @@ def initial_conditions(
                     return True
             return False
 
-        if try_row(row):
-            return True
+        # The augmenting path may be as long as the model: a deep enough stack.
+        limit = sys.getrecursionlimit()
+        sys.setrecursionlimit(max(limit, 4 * len(adj) + 1000))
+        try:
+            if try_row(row):
+                return True
+        finally:
+            sys.setrecursionlimit(limit)
         adj.pop()
         return False
 

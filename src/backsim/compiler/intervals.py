@@ -51,15 +51,32 @@ class Ranges(Mapping[str, Interval]):
         self._defined[name] = expr
 
     def __getitem__(self, name: str) -> Interval:
-        expr = self._defined.pop(name, None)
-        if expr is not None and name not in self._busy:
-            self._busy.add(name)
-            try:
-                own = bounds(expr, self)
-            finally:
-                self._busy.discard(name)
+        if name in self._defined:
+            self._resolve(name)
+        return self._given.get(name, EVERYTHING)
+
+    def _resolve(self, root: str) -> None:
+        # Dependencies first, with an explicit stack (chains of hundreds of explicit
+        # solves must not hit Python's recursion limit).
+        stack = [root]
+        while stack:
+            name = stack[-1]
+            expr = self._defined.get(name)
+            if expr is None:
+                stack.pop()
+                continue
+            if name not in self._busy:
+                self._busy.add(name)
+                deps = [s.name() for s in ca.symvar(expr) if s.name() in self._defined]
+                deps = [d for d in deps if d not in self._busy]
+                if deps:
+                    stack.extend(deps)
+                    continue
+            stack.pop()
+            del self._defined[name]
+            own = bounds(expr, self)
             self._given[name] = intersect(self._given.get(name, EVERYTHING), own)
-        return self._given[name]
+            self._busy.discard(name)
 
     def __contains__(self, name: object) -> bool:
         return name in self._given or name in self._defined

@@ -9,6 +9,8 @@ the under-determined part (variables reachable from an unmatched variable).
 
 from __future__ import annotations
 
+import sys
+
 import networkx as nx
 
 from backsim.compiler.errors import StructuralError
@@ -32,7 +34,14 @@ def maximum_matching(
     g.add_nodes_from(range(n + n_vars))
     for i, vs in enumerate(incidence):
         g.add_edges_from((i, n + j) for j in sorted(vs))
-    m = nx.bipartite.hopcroft_karp_matching(g, top_nodes=range(n))
+    # networkx searches augmenting paths recursively: a chain of thousands of equations
+    # needs a deeper stack than Python's default.
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(limit, 4 * (n + n_vars) + 1000))
+    try:
+        m = nx.bipartite.hopcroft_karp_matching(g, top_nodes=range(n))
+    finally:
+        sys.setrecursionlimit(limit)
     e2v = {a: b - n for a, b in m.items() if a < n}
     v2e = {b: a for a, b in e2v.items()}
     return e2v, v2e

@@ -207,27 +207,32 @@ class Run:
                 continue
             if out.status == "switch":
                 info = out.roots_info[-1]
+                crossed = info[:n_modes]
+                new = np.where(crossed > 0, 1.0, np.where(crossed < 0, 0.0, self.modes))
+                if not np.array_equal(new, self.modes):
+                    values = self._values_at(out.t, out.y)
+                    self._pending.append((out.t, out.y.copy()))
+                    self._switch(out.t, new, values)  # records the left limit first
+                    y = self._restart_values(out.t, out.y)
+                    # Other switches the jump moved across zero flip too (a cascade); the
+                    # one that crossed keeps the side its crossing gave it.
+                    y = self._settle(out.t, y, keep=crossed != 0)
+                    self._record_now(out.t, y)  # the right limit, with the new modes
+                    self._begin(out.t, y)
+                    if self._watch_negative(out.t, y):  # a state watch crossed as well
+                        y = self._reselect(out.t, y, preferences=False)
+                    t_last = out.t
+                    continue
                 if np.any(info[n_modes + layout.singular : n_stop] != 0):
                     y = self._reselect(out.t, out.y)
                     t_last = out.t
                     continue
                 if np.any(info[n_modes : n_modes + layout.singular] != 0):
+                    # Stops if the inverse ceases to exist; else the loop is singular
+                    # through the state choice: choose again by conditioning.
                     self._singular_loop(out.t, out.y)
-                    continue
-                crossed = out.roots_info[-1, :n_modes]
-                new = np.where(crossed > 0, 1.0, np.where(crossed < 0, 0.0, self.modes))
-                if np.array_equal(new, self.modes):
-                    continue
-                values = self._values_at(out.t, out.y)
-                self._pending.append((out.t, out.y.copy()))
-                self._switch(out.t, new, values)  # records the left limit first
-                y = self._restart_values(out.t, out.y)
-                # Other switches the jump moved across zero flip too (a cascade); the one
-                # that crossed keeps the side its crossing gave it.
-                y = self._settle(out.t, y, keep=crossed != 0)
-                self._record_now(out.t, y)  # the right limit, with the new modes
-                self._begin(out.t, y)
-                t_last = out.t
+                    y = self._reselect(out.t, out.y, preferences=False)
+                    t_last = out.t
                 continue
             # failed or crawling: a hard point. Restart from the last good point with a
             # new BDF history; if that does not get past it, cross it with looser

@@ -224,3 +224,40 @@ def test_a_run_that_fails_keeps_its_results_up_to_the_failure(tmp_path: Path) ->
     frame = pd.read_csv(partial)
     assert 1.1 < frame["time [s]"].iloc[-1] < 1.2
     assert frame.notna().all().all()
+
+
+def test_check_reports_the_relative_degree_found_after_a_cancellation(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # u cancels in y' of x1' = x2 + u, x2' = -x1 - u, y = x1 + x2: relative degree 2,
+    # not the 1 the structure suggests (hand derivation: y'' = -y - 2u).
+    (tmp_path / "cancel_plant.py").write_text(
+        "import backsim as bs\n"
+        "class Cancelling(bs.Component):\n"
+        "    def __init__(self):\n"
+        "        super().__init__('plant')\n"
+        "        self.u = self.input('u')\n"
+        "        self.y = self.output('y')\n"
+        "        x1, x2 = self.variable('x1'), self.variable('x2')\n"
+        "        e = self.variable('E', unit='J', fixed=True)\n"
+        "        self.equations(bs.der(x1) == x2 + self.u, bs.der(x2) == -x1 - self.u,\n"
+        "                       self.y == x1 + x2, bs.der(e) == self.u * self.y)\n",
+        encoding="utf-8",
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    case = tmp_path / "case.toml"
+    case.write_text(
+        'title = "cancelling plant"\n'
+        '[model]\nname = "cancel_plant:Cancelling"\nfree = ["u"]\n[parameters]\n'
+        "[duty_cycle.y]\n"
+        "steps = [[0.1, 1.0]]\n"
+        'filter = { kind = "CriticalDamping", order = 3, f_cut = "2 Hz" }\n'
+        '[report]\nenergy_in = "E"\n'
+        '[simulation]\nt_end = "1 s"\noutput_step = "10 ms"\ninit = "start"\n',
+        encoding="utf-8",
+    )
+    code, stdout, stderr = invoke("check", str(case))
+    assert code == 0, stderr
+    row = next(line.split() for line in stdout.splitlines() if line.startswith("y "))
+    assert row[1:3] == ["2", "2"]  # differentiated twice, relative degree 2
+    assert "cancellation: u, der(x1), der(x2) cancel in" in stderr

@@ -117,7 +117,8 @@ class Run:
         self._deadline = None if limit is None else _time.perf_counter() + limit
         for solver in self.sim.solvers():
             solver.reset_counts()
-        with captured_output(self.messages):
+        # Overflow in a trial value is caught by the finiteness checks, not a warning.
+        with captured_output(self.messages), np.errstate(all="ignore"):
             try:
                 y = self._start(x_start)
                 grid = self.sim.grid

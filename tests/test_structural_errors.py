@@ -68,3 +68,21 @@ def test_free_of_a_variable_that_is_not_prescribed():
 def test_unknown_variable_name_suggests_the_closest():
     with pytest.raises(bs.ModelError, match="did you mean 'u'"):
         bs.Model(Plant()).prescribe("uu", Constant(1.0))
+
+
+def test_index_reduction_stops_when_an_expression_explodes() -> None:
+    """A structurally singular equation whose derivatives double in size each time must
+    end in a StructuralError within seconds, not exhaust memory."""
+    import backsim as bs
+    from backsim.compiler.errors import StructuralError
+
+    class Growing(bs.Component):
+        def __init__(self) -> None:
+            super().__init__("g")
+            x0 = self.variable("x0", start=1e6, fixed=True)
+            self.equations(
+                bs.log(bs.time - bs.der(x0, 2)) ** 2 == bs.log(bs.time - bs.der(x0, 2)) ** 2
+            )
+
+    with pytest.raises(StructuralError, match="expression grew beyond"):
+        bs.build(bs.Model(Growing()), 1.0, init="start")

@@ -24,6 +24,8 @@ __all__ = ["reduce_index", "check_derivative_counts"]
 
 #: Safety limit on differentiations per original equation (index far above any physics).
 MAX_DIFFERENTIATIONS = 50
+#: Limit on the size of one differentiated equation (operations in its expression graph).
+MAX_EXPRESSION_NODES = 200_000
 
 
 def reduce_index(flat: FlatModel) -> ReducedModel:
@@ -81,6 +83,19 @@ def reduce_index(flat: FlatModel) -> ReducedModel:
                 for e in sorted(col_e):
                     src = equations[e]
                     res = table.time_derivative(src.residual, flat.time)
+                    # (sized only in long searches: building the function costs time)
+                    if count > 6 and _size(res) > MAX_EXPRESSION_NODES:
+                        raise StructuralError(
+                            "index reduction differentiated "
+                            f"{flat.equations[src.base].description} "
+                            f"{src.order + 1} times, and its expression grew beyond "
+                            f"{MAX_EXPRESSION_NODES} operations: the model is most likely "
+                            "structurally singular in its derivatives (an equation that "
+                            "cannot determine what it is assigned to). Check which "
+                            "variables this equation can determine "
+                            "(reduce_index's MAX_EXPRESSION_NODES bounds this).",
+                            equations=(flat.equations[src.base].description,),
+                        )
                     derivative_of[e] = len(equations)
                     equations.append(
                         EquationInfo(res, src.label, src.component, src.base, src.order + 1)
@@ -149,6 +164,12 @@ def check_derivative_counts(reduced: ReducedModel) -> None:
                 if reduced.known_orders.get(ks.variable, 0) > ks.signal.supplies
             ),
         )
+
+
+def _size(expr: ca.SX) -> int:
+    """Operations in the expression graph of ``expr``."""
+    syms = ca.symvar(expr)
+    return ca.Function("size", [ca.vertcat(*syms)] if syms else [ca.SX(0, 1)], [expr]).n_nodes()
 
 
 def _unknown_nodes(table: SymbolTable, expr, known) -> set[Node]:  # type: ignore[no-untyped-def]

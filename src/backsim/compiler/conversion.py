@@ -176,7 +176,11 @@ def convert_cancellations(
         # block (small and cheap; TNP's block version converts a singular block).
         singular = None
         for rows, cols in _diagonal_blocks(sj):
+            if len(rows) == 1 and any(m[rows[0], cols[0]] != 0.0 for m in values):
+                continue  # a scalar block is singular only where its entry is zero
             sub = [m[np.ix_(rows, cols)] for m in values]
+            if _rank(sub[0], scale[cols]) == len(rows):
+                continue  # regular at one point: not identically singular
             ranks = [_rank(m, scale[cols]) for m in sub]
             usable = [(m, p) for m, p, r in zip(sub, points, ranks) if r is not None]
             if len(usable) >= 2 and not any(r == len(rows) for r in ranks):

@@ -28,11 +28,21 @@ import casadi as ca
 from backsim.compiler.intervals import Interval, excludes_zero
 from backsim.compiler.structure import maximum_matching
 
-__all__ = ["tear", "solve_linear"]
+__all__ = ["tear", "solve_linear", "linear_coefficient"]
 
 # Coefficient quality: constants and parameters cannot vanish during a run; variables
 # rarely do; derivatives vanish at every steady state and modes in every dead band.
 _SAFE, _VARIABLE, _RISKY = 3, 2, 1
+
+
+def linear_coefficient(residual: ca.SX, unknown: ca.SX) -> ca.SX | None:
+    """The coefficient of ``unknown`` in ``residual`` if it appears linearly, else None."""
+    if not ca.depends_on(residual, unknown):
+        return None
+    coef = ca.jacobian(residual, unknown)
+    if ca.depends_on(coef, unknown) or coef.is_zero():
+        return None
+    return coef
 
 
 def solve_linear(
@@ -40,17 +50,17 @@ def solve_linear(
     unknown: ca.SX,
     parameters: frozenset[str] = frozenset(),
     risky: frozenset[str] = frozenset(),
+    coefficient: ca.SX | None = None,
 ) -> tuple[ca.SX, int] | None:
     """Solve ``residual == 0`` for ``unknown`` if it appears linearly.
 
     Returns ``(solution, quality)``: quality 3 for a coefficient made of constants and the
     symbols named in ``parameters``, 1 if it uses a symbol named in ``risky``
     (derivatives, modes), 2 otherwise; None if the unknown does not appear linearly.
+    ``coefficient``: the divisor, if :func:`linear_coefficient` gave it already.
     """
-    if not ca.depends_on(residual, unknown):
-        return None
-    coef = ca.jacobian(residual, unknown)
-    if ca.depends_on(coef, unknown) or coef.is_zero():
+    coef = linear_coefficient(residual, unknown) if coefficient is None else coefficient
+    if coef is None:
         return None
     rest = ca.substitute(residual, unknown, ca.SX(0))
     names = [sym.name() for sym in ca.symvar(coef)]
@@ -91,13 +101,16 @@ def tear(
     sol: dict[tuple[int, int], tuple[ca.SX, int]] = {}
     for i, r in enumerate(residuals):
         for j in inc[i]:
-            got = solve_linear(r, unknowns[j], parameters, risky)
+            coef = linear_coefficient(r, unknowns[j])
+            if coef is None:
+                continue
+            safe = all(s.name() in parameters for s in ca.symvar(coef))
+            if ranges is not None and not safe and not excludes_zero(coef, ranges):
+                continue  # the divisor could vanish on the run: Newton instead
+            got = solve_linear(r, unknowns[j], parameters, risky, coef)
             if got is None:
                 continue
             if ranges is not None and got[1] != _SAFE:
-                coef = ca.jacobian(r, unknowns[j])
-                if not excludes_zero(coef, ranges):
-                    continue  # the divisor could vanish on the run: Newton instead
                 got = (got[0], _VARIABLE)
             sol[(i, j)] = got
 

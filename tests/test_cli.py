@@ -12,7 +12,8 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from backsim.cli import atomic_write, main
+from backsim.cli import main
+from backsim.io import atomic_write
 
 CASE = Path(__file__).resolve().parents[1] / "examples" / "servo_hydraulic" / "case.toml"
 
@@ -244,11 +245,10 @@ def test_check_reports_the_relative_degree_found_after_a_cancellation(
         "                       self.y == x1 + x2, bs.der(e) == self.u * self.y)\n",
         encoding="utf-8",
     )
-    monkeypatch.syspath_prepend(str(tmp_path))
     case = tmp_path / "case.toml"
     case.write_text(
         'title = "cancelling plant"\n'
-        '[model]\nname = "cancel_plant:Cancelling"\nfree = ["u"]\n[parameters]\n'
+        '[model]\nname = "Cancelling"\nfile = "cancel_plant.py"\nfree = ["u"]\n[parameters]\n'
         "[duty_cycle.y]\n"
         "steps = [[0.1, 1.0]]\n"
         'filter = { kind = "CriticalDamping", order = 3, f_cut = "2 Hz" }\n'

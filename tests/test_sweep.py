@@ -248,22 +248,22 @@ def test_dask_cluster_gives_the_same_results(
 
 
 def test_failing_variants_are_recorded_and_the_sweep_goes_on(case: Any, tmp_path: Path) -> None:
-    # A negative area is refused (see below); without an annulus (alpha = 0) the
-    # force balance cannot give p_B: the run is refused before it starts (the divisor
-    # alpha*A_p is zero with this variant's values).
-    grid = Design((parse_range("A_p=-7e-4:7.6e-4:2", case), parse_range("alpha=0:1:2", case)))
+    # A negative area is outside its domain (A_p > 0): refused, not run. An overlapped
+    # valve (x_o > 0) cannot give the flow the motion needs at the start: the run fails.
+    grid = Design((parse_range("A_p=-7e-4:7.6e-4:2", case), parse_range("x_o=-0.01:0.01:2", case)))
     outcome = run_sweep(case, grid, tmp_path, workers=1, timeout_s=30, progress=False)
-    t = outcome.table.set_index(["A_p", "alpha"])
+    t = outcome.table.set_index(["A_p", "x_o"])
     assert len(t) == 4
-    assert t["ok"].sum() == 1 and outcome.failed == 3
-    # (A negative area: the chamber volumes that the tearing divides by are no longer
-    # proven positive, and the variant is refused before it runs.)
-    assert "A_p = -0.0007" in t.loc[(-7e-4, 1.0), "error"]
-    assert "may divide by zero" in t.loc[(-7e-4, 1.0), "error"]
-    refused = t.loc[(7.6e-4, 0.0), "error"]
-    assert "p_B is solved from [eq. 12: force balance]" in refused and "alpha = 0" in refused
-    good = t.loc[(7.6e-4, 1.0)]
-    assert good["ok"] and good["error"] == "" and good["energy_in_J"] > 0
+    assert t["ok"].sum() == 1 and outcome.failed == 1 and outcome.refused == 2
+    for x_o in (-0.01, 0.01):
+        row = t.loc[(-7e-4, x_o)]
+        assert row["refused"] and "parameter 'A_p' of the model (piston area)" in row["error"]
+        assert "it must be > 0 m^2" in row["error"]
+    failure = t.loc[(7.6e-4, 0.01)]
+    assert not failure["refused"] and "have no effect on" in failure["error"]
+    good = t.loc[(7.6e-4, -0.01)]
+    assert good["ok"] and not good["refused"] and good["error"] == ""
+    assert good["energy_in_J"] > 0
     failed = t[~t["ok"]]
     assert failed["energy_in_J"].isna().all() and not failed["feasible"].any()
     assert failed["violations"].isna().all()

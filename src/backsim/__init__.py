@@ -6,8 +6,12 @@ simulation - A tool for designing more efficient mechatronic systems").
 """
 
 from backsim.model import (
+    FRACTION,
+    NON_NEGATIVE,
+    POSITIVE,
     Component,
     Connector,
+    Domain,
     Equation,
     Model,
     ModelError,
@@ -44,9 +48,13 @@ __version__ = "0.1.0"
 __all__ = [
     "Component",
     "Connector",
+    "Domain",
     "Equation",
+    "FRACTION",
     "Model",
     "ModelError",
+    "NON_NEGATIVE",
+    "POSITIVE",
     "Parameter",
     "Result",
     "Signal",

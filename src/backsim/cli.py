@@ -7,38 +7,43 @@
     backsim check CASE                              structure of the inverse model
 
 Mistakes in the case or the model (and failed simulations) end with a one-paragraph
-message on stderr and exit code 2. Output files are written atomically: each goes to a
-temporary file in its folder first and is renamed into place when complete.
+message on stderr and exit code 2. SIGINT (Ctrl-C) and SIGTERM stop any command within
+a second, keep what is finished (the results of a simulation up to the interrupt, a
+sweep's finished variants, an optimization's evaluations), say so in one line on
+stderr and exit with code 130 (SIGINT) or 143 (SIGTERM). Output files are written
+atomically: each goes to a temporary file in its folder first and is renamed into place
+when complete.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import math
 import os
-import re
 import sys
-import tempfile
 import warnings
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TextIO
 
-from backsim import __version__
+from backsim import __version__, interrupts
 from backsim.compiler.errors import BuildError
+from backsim.io import OutputFolder, OutputFolderError
 from backsim.model.component import ModelError
 from backsim.simulate.errors import SimulationError
 from backsim.studies.case import Case, CaseError, convert, load_case, same_dimension
 from backsim.studies.evaluate import Study, VariantRun
+from backsim.studies.outputs import json_text, result_frame, write_csv, write_parquet, write_png
 
 __all__ = ["main"]
 
 #: Errors that are the user's to fix: reported in one paragraph, exit code 2.
-USER_ERRORS = (CaseError, BuildError, ModelError, SimulationError)
+USER_ERRORS = (CaseError, BuildError, ModelError, SimulationError, OutputFolderError)
 EXIT_USER_ERROR = 2
+#: The file whose presence says that a run/compare folder is complete.
+SUMMARY = "summary.json"
 #: Modules with a ``register(subparsers)`` function that adds their commands.
 STUDY_COMMANDS = ("backsim.studies.sweep", "backsim.studies.optimize", "backsim.studies.report")
 
@@ -47,23 +52,34 @@ STUDY_COMMANDS = ("backsim.studies.sweep", "backsim.studies.optimize", "backsim.
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line ``argv`` (default: ``sys.argv[1:]``); returns the exit code."""
-    parser = _parser()
-    _SHOWN.clear()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # --help, or a usage error already printed by argparse
-        return int(exc.code or 0)
-    if not hasattr(args, "command"):
-        parser.print_help(sys.stderr)
-        return EXIT_USER_ERROR
-    try:
-        return int(args.command(args))
-    except USER_ERRORS as err:
-        return _fail(str(err))
-    except OSError as err:
-        where = f" {err.filename}" if err.filename else ""
-        return _fail(f"cannot access{where}: {err.strerror or err}")
+    """Run the command line ``argv`` (default: ``sys.argv[1:]``); returns the exit code.
+
+    SIGINT (Ctrl-C) and SIGTERM stop the command within a second: what is finished is
+    kept, one line on stderr says where, and the exit code is 130 or 143 (a second
+    signal ends the process at once)."""
+    with interrupts.handling():
+        try:
+            parser = _parser()
+            _SHOWN.clear()
+            try:
+                args = parser.parse_args(argv)
+            except SystemExit as exc:  # --help, or a usage error already printed by argparse
+                return int(exc.code or 0)
+            if not hasattr(args, "command"):
+                parser.print_help(sys.stderr)
+                return EXIT_USER_ERROR
+            try:
+                return int(args.command(args))
+            except USER_ERRORS as err:
+                return _fail(str(err))
+            except OSError as err:
+                where = f" {err.filename}" if err.filename else ""
+                return _fail(f"cannot access{where}: {err.strerror or err}")
+        except KeyboardInterrupt as err:  # interrupts.Interrupted (SIGINT, SIGTERM) or Ctrl-C
+            # One line: "interrupted by SIGTERM: <what is kept, where>".
+            text = str(err) if isinstance(err, interrupts.Interrupted) else "interrupted"
+            print(f"backsim: {text}", file=sys.stderr)
+            return interrupts.exit_code(err)
 
 
 def _fail(message: str) -> int:
@@ -142,14 +158,16 @@ def _output_options(p: argparse.ArgumentParser) -> None:
 def _run(args: argparse.Namespace) -> int:
     from backsim.studies.evaluate import evaluate
 
-    case = load_case(args.case)
-    variant = case.variant(args.variant) if args.variant else case.baseline
-    with _notes(), _keep_partial(args.out):
-        study = evaluate(case, [variant.name])
-    out = sys.stdout
-    _print_header(study, out)
-    _print_run(study.runs[0], case, out)
-    written = _write_outputs(study, args.out, figures=not args.no_figures, comparison=False)
+    with OutputFolder(args.out, marker=SUMMARY) as folder:
+        case = load_case(args.case)
+        variant = case.variant(args.variant) if args.variant else case.baseline
+        with _notes(), _keep_partial(folder):
+            study = evaluate(case, [variant.name])
+        out = sys.stdout
+        _print_header(study, out)
+        _print_run(study.runs[0], case, out)
+        written = _write_outputs(study, folder, figures=not args.no_figures, comparison=False)
+        folder.commit()
     _print_written(written, args.out, out)
     return 0
 
@@ -157,15 +175,17 @@ def _run(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from backsim.studies.evaluate import evaluate
 
-    case = load_case(args.case)
-    with _notes(), _keep_partial(args.out):
-        study = evaluate(case)
-    out = sys.stdout
-    _print_header(study, out)
-    for run in study.runs:
-        _print_run(run, case, out)
-    _print_comparison(study, out)
-    written = _write_outputs(study, args.out, figures=not args.no_figures, comparison=True)
+    with OutputFolder(args.out, marker=SUMMARY) as folder:
+        case = load_case(args.case)
+        with _notes(), _keep_partial(folder):
+            study = evaluate(case)
+        out = sys.stdout
+        _print_header(study, out)
+        for run in study.runs:
+            _print_run(run, case, out)
+        _print_comparison(study, out)
+        written = _write_outputs(study, folder, figures=not args.no_figures, comparison=True)
+        folder.commit()
     _print_written(written, args.out, out)
     return 0
 
@@ -410,48 +430,34 @@ def _print_written(written: Sequence[Path], root: Path, out: TextIO) -> None:
 # -- files -----------------------------------------------------------------------------
 
 
-def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
-    """Write ``path`` through ``write(tmp)`` on a temporary file in the same folder, then
-    rename it into place: the file is either complete or absent (the old one untouched)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    tmp = Path(name)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
-
-
-_DER = re.compile(r"^der\((?P<name>.+?)(?:,(?P<k>\d+))?\)$")
-
-
-def _unit_of(name: str, units: dict[str, str]) -> str:
-    """Unit of a result column; ``der(x,k)`` gets the unit of ``x`` per ``s^k``."""
-    if name in units:
-        return units[name]
-    m = _DER.match(name)
-    if not m or m.group("name") not in units:
-        return ""
-    base = units[m.group("name")]
-    k = int(m.group("k") or 1)
-    per = "s" if k == 1 else f"s^{k}"
-    return f"1/{per}" if base in ("1", "") else f"{base}/{per}"
-
-
 @contextmanager
-def _keep_partial(root: Path) -> Iterator[None]:
-    """On a failed simulation, write the results up to the failure before reporting it."""
+def _keep_partial(folder: OutputFolder) -> Iterator[None]:
+    """On a failed or interrupted simulation, write the results up to the failure (the
+    interrupt) before reporting it (beside the previous complete contents of the folder,
+    which stay as they were)."""
     try:
         yield
+    except interrupts.Interrupted as err:
+        partial = err.partial
+        if partial is not None and len(partial.time):  # type: ignore[attr-defined]
+            frame = result_frame(partial)
+            name = err.variant or "run"
+            path = folder.write_now(
+                f"{name}/partial_timeseries.csv",
+                lambda tmp: frame.to_csv(tmp, index=False, float_format="%.10g"),
+            )
+            t_end = partial.time[-1]  # type: ignore[attr-defined]
+            err.kept = f"the results of variant {name!r} up to t = {t_end:.6g} s are in {path}"
+        raise
     except SimulationError as err:
         partial = err.partial
         name = getattr(err, "variant", "run")
         if partial is not None and len(partial.time):
-            path = _write_result_csv(partial, root / name / "partial_timeseries.csv")
+            frame = result_frame(partial)
+            path = folder.write_now(
+                f"{name}/partial_timeseries.csv",
+                lambda tmp: frame.to_csv(tmp, index=False, float_format="%.10g"),
+            )
             raise SimulationError(
                 f"{err} The results up to t = {partial.time[-1]:.6g} s are in {path}.",
                 time=err.time,
@@ -460,89 +466,31 @@ def _keep_partial(root: Path) -> Iterator[None]:
         raise
 
 
-def _series(run: VariantRun) -> tuple[list[str], list[str], list[Any]]:
-    return _result_series(run.result)
-
-
-def _result_series(res: Any) -> tuple[list[str], list[str], list[Any]]:
-    names = ["time", *res.keys()]
-    units = ["s", *(_unit_of(n, res.units) for n in res.keys())]
-    columns = [res.time, *(res[n] for n in res.keys())]
-    return names, units, columns
-
-
-def _write_csv(run: VariantRun, path: Path) -> Path:
-    return _write_result_csv(run.result, path)
-
-
-def _write_result_csv(result: Any, path: Path) -> Path:
-    import pandas as pd
-
-    names, units, columns = _result_series(result)
-    header = [f"{n} [{u}]" if u else n for n, u in zip(names, units, strict=True)]
-    frame = pd.DataFrame(dict(zip(header, columns, strict=True)))
-    return atomic_write(path, lambda tmp: frame.to_csv(tmp, index=False, float_format="%.10g"))
-
-
-def _write_parquet(run: VariantRun, path: Path) -> Path:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    names, units, columns = _series(run)
-    fields = [
-        pa.field(n, pa.float64(), metadata={"unit": u}) for n, u in zip(names, units, strict=True)
-    ]
-    table = pa.table(
-        [pa.array(c, type=pa.float64()) for c in columns],
-        schema=pa.schema(fields, metadata={"variant": run.name}),
-    )
-    return atomic_write(path, lambda tmp: pq.write_table(table, tmp))
-
-
-def _clean(value: Any) -> Any:
-    """JSON-safe: non-finite floats become null, tuples lists."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    return value
-
-
-def _write_json(data: dict[str, Any], path: Path) -> Path:
-    text = json.dumps(_clean(data), indent=2, allow_nan=False) + "\n"
-    return atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
-
-
-def _write_png(fig: Any, path: Path) -> Path:
-    return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
-
-
-def _write_outputs(study: Study, root: Path, *, figures: bool, comparison: bool) -> list[Path]:
+def _write_outputs(
+    study: Study, folder: OutputFolder, *, figures: bool, comparison: bool
+) -> list[Path]:
     from backsim.studies import figures as fg
 
     case = study.case
     written: list[Path] = []
     for run in study.runs:
-        folder = root / run.name
-        written.append(_write_csv(run, folder / "timeseries.csv"))
-        written.append(_write_parquet(run, folder / "timeseries.parquet"))
+        sub = run.name  # a checked name (backsim.io.name_problem): a folder of --out
+        written.append(write_csv(run.result, folder, f"{sub}/timeseries.csv"))
+        written.append(write_parquet(run, folder, f"{sub}/timeseries.parquet"))
         if figures:
             if case.figures.duty_cycle:
-                written.append(
-                    _write_png(fg.duty_cycle_figure(run, case), folder / "duty_cycle.png")
-                )
-            written.append(_write_png(fg.valve_figure(run, case), folder / "valve.png"))
+                fig = fg.duty_cycle_figure(run, case)
+                written.append(write_png(fig, folder, f"{sub}/duty_cycle.png"))
+            written.append(write_png(fg.valve_figure(run, case), folder, f"{sub}/valve.png"))
     if figures and case.figures.friction is not None:
-        written += _friction(case, root)
+        written += _friction(case, folder)
     if figures and comparison and len(study.runs) > 1:
-        written.append(_write_png(fg.comparison_figure(study), root / "comparison.png"))
-    written.append(_write_json(study.summary(), root / "summary.json"))
+        written.append(write_png(fg.comparison_figure(study), folder, "comparison.png"))
+    written.append(folder.write_text(SUMMARY, json_text(study.summary())))
     return written
 
 
-def _friction(case: Case, root: Path) -> list[Path]:
+def _friction(case: Case, folder: OutputFolder) -> list[Path]:
     """The friction figure; a failed sweep is a note, not an error of the study."""
     from backsim.studies.evaluate import friction_curve
     from backsim.studies.figures import friction_figure
@@ -556,8 +504,32 @@ def _friction(case: Case, root: Path) -> list[Path]:
             f"backsim: note: no friction figure, the velocity sweep failed: {text}", file=sys.stderr
         )
         return []
-    return [_write_png(friction_figure(curve, case), root / "friction.png")]
+    return [write_png(friction_figure(curve, case), folder, "friction.png")]
+
+
+def entry() -> None:
+    """The ``backsim`` console command: :func:`main` on ``sys.argv``, then exit.
+
+    After an interrupt (exit code 130 or 143) the process ends at once, once its output
+    is flushed: everything worth keeping is written by then, and the interpreter's
+    shutdown (unloading numerical libraries) would take most of the second that a stop
+    is promised in.
+    """
+    code = main()
+    if code in (EXIT_SIGINT, EXIT_SIGTERM):
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):  # a closed pipe: nothing more to say
+                pass
+        os._exit(code)
+    sys.exit(code)
+
+
+#: Exit codes after SIGINT and SIGTERM (128 + the signal's number, as shells report).
+EXIT_SIGINT = 130
+EXIT_SIGTERM = 143
 
 
 if __name__ == "__main__":  # python -m backsim.cli
-    sys.exit(main())
+    entry()

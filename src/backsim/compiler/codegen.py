@@ -29,7 +29,7 @@ from backsim.compiler.blt import declared_ranges, sort_equations
 from backsim.compiler.conversion import system_jacobian
 from backsim.compiler.errors import BuildError
 from backsim.compiler.initialization import initial_conditions
-from backsim.compiler.ir import IndexOneModel, Node, SortedModel
+from backsim.compiler.ir import IndexOneModel, Node, ParameterInfo, SortedModel
 from backsim.compiler.symbols import SymbolTable
 
 __all__ = ["CompiledModel", "InitBlock", "generate", "INIT_MODES"]
@@ -112,6 +112,12 @@ class CompiledModel:
     invertibility_scale: np.ndarray  # nominal sizes of the columns
     invertibility_used: tuple[str, ...]  # the variables the entries depend on
     invertibility_uses: tuple[tuple[int, ...], ...]  # per row: which of those it uses
+
+    @property
+    def parameters(self) -> tuple[ParameterInfo, ...]:
+        """What was declared about each run-time parameter, in the order of
+        ``parameter_names``: unit, owner component and admissible values (``domain``)."""
+        return self.sorted.model.flat.parameters
 
 
 def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:

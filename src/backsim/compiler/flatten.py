@@ -85,7 +85,9 @@ def flatten(model: Model) -> FlatModel:
     par_infos: list[ParameterInfo] = []
     par_syms: list[ca.SX] = []
     for full, par, comp in got.parameters:
-        par_infos.append(ParameterInfo(full, par.value, par.unit, par.description, comp))
+        par_infos.append(
+            ParameterInfo(full, par.value, par.unit, par.description, comp, par.domain)
+        )
         sym = ca.SX.sym(full)
         par_syms.append(sym)
         old.append(par.sx)

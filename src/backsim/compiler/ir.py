@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 
 from backsim.model.signal import Signal
+from backsim.model.variables import Domain, domain_problem
 
 __all__ = [
     "Node",
@@ -70,11 +71,29 @@ class VariableInfo:
 
 @dataclass(frozen=True)
 class ParameterInfo:
+    """What the user declared about a parameter, under its hierarchical name: its
+    default ``value`` [``unit``, SI], the path of the ``component`` that declares it
+    (empty: the system) and its admissible values (``domain``, None: any)."""
+
     name: str
     value: float
     unit: str = ""
     description: str = ""
     component: str = ""
+    domain: Domain | None = None
+
+    def domain_problem(self, value: float) -> str:
+        """Empty if ``value`` [unit] is admissible, else a sentence naming the parameter,
+        its component, the value and the domain (see
+        :func:`backsim.model.variables.domain_problem`)."""
+        return domain_problem(
+            self.name,
+            value,
+            self.domain,
+            unit=self.unit,
+            component=self.component,
+            description=self.description,
+        )
 
 
 @dataclass(frozen=True, eq=False)

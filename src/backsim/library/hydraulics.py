@@ -3,7 +3,9 @@
 A :class:`HydraulicPort` carries the pressure ``p`` [Pa] (potential) and the volume flow
 ``q`` [m^3/s] (flow), positive *into* the component that owns the port (Modelica
 convention). Parameters accept numbers or parameters of an enclosing component (see
-:func:`backsim.library.mechanics.shared_parameter`).
+:func:`backsim.library.mechanics.shared_parameter`) and declare their physical domain:
+pressures are absolute (a supply > 0 Pa, a tank >= 0 Pa), areas, volumes, the stroke and
+bulk moduli are > 0, the leakage coefficient is >= 0, the area ratio lies in (0, 1].
 
 Sources: the servo-hydraulic drive of the paper, section 4 (eqs. 13-21).
 """
@@ -14,9 +16,14 @@ from backsim.library.mechanics import Flange, ParameterLike, shared_parameter
 from backsim.model.component import Component, Connector
 from backsim.model.expr import Expr, ExprLike
 from backsim.model.functions import exp, max, reg_root
-from backsim.model.variables import der
+from backsim.model.variables import FRACTION, NON_NEGATIVE, POSITIVE, Domain, der
+
+#: A relative valve overlap: beyond +-1 (the full opening) the valve never opens or never
+#: closes.
+OVERLAP = Domain(-1.0, 1.0, min_open=True, max_open=True)
 
 __all__ = [
+    "OVERLAP",
     "DifferentialCylinder",
     "FixedVolume",
     "HydraulicPort",
@@ -59,11 +66,15 @@ class PressureSource(Component):
         port.p = p                 [Pa]
         Q = -port.q                [m^3/s]  flow delivered into the circuit
         P = p*Q                    [W]      hydraulic power delivered (paper: p_S*Q_S)
+
+    ``p`` [Pa] > 0, absolute.
     """
 
     def __init__(self, name: str, p: ParameterLike):
         super().__init__(name, "constant-pressure source")
-        self.p = shared_parameter(self, "p", p, unit="Pa", description="supply pressure")
+        self.p = shared_parameter(
+            self, "p", p, unit="Pa", description="supply pressure", domain=POSITIVE
+        )
         self.port = HydraulicPort("port")
         self.add(self.port)
         self.port.p.start = self.p.value  # a consistent guess for the whole connection set
@@ -84,11 +95,15 @@ class Tank(Component):
         port.p = p                 [Pa]
         Q = port.q                 [m^3/s]  flow into the tank
         P = p*Q                    [W]      hydraulic power returned (paper: p_T*Q_T)
+
+    ``p`` [Pa] >= 0, absolute.
     """
 
     def __init__(self, name: str, p: ParameterLike):
         super().__init__(name, "tank")
-        self.p = shared_parameter(self, "p", p, unit="Pa", description="tank pressure")
+        self.p = shared_parameter(
+            self, "p", p, unit="Pa", description="tank pressure", domain=NON_NEGATIVE
+        )
         self.port = HydraulicPort("port")
         self.add(self.port)
         self.port.p.start = self.p.value  # a consistent guess for the whole connection set
@@ -121,10 +136,10 @@ class ServoValve(Component):
 
         P_throttle = (p_P-p_A)*Q_PA + (p_A-p_T)*Q_AT + (p_P-p_B)*Q_PB + (p_B-p_T)*Q_BT
 
-    Parameters: ``c_V`` [m^3/(s*Pa^0.5)] flow coefficient, ``x_o`` [-] overlap (negative:
-    underlap), ``dp_small`` [Pa] regularization, ``omega`` [rad/s] spool eigenfrequency,
-    ``D`` [-] damping ratio. No Modelica Standard Library equivalent (cf. the 4/3 valves
-    of hydraulics libraries such as HyLib).
+    Parameters: ``c_V`` [m^3/(s*Pa^0.5)] > 0 flow coefficient, ``x_o`` [-] in (-1, 1)
+    overlap (negative: underlap), ``dp_small`` [Pa] > 0 regularization, ``omega``
+    [rad/s] > 0 spool eigenfrequency, ``D`` [-] >= 0 damping ratio. No Modelica Standard
+    Library equivalent (cf. the 4/3 valves of hydraulics libraries such as HyLib).
     """
 
     def __init__(
@@ -138,11 +153,22 @@ class ServoValve(Component):
     ):
         super().__init__(name, "4/3 servo valve, paper eqs. 15-18")
         p = shared_parameter
-        self.c_V = p(self, "c_V", c_V, unit="m^3/(s*Pa^0.5)", description="flow coefficient")
-        self.x_o = p(self, "x_o", x_o, unit="1", description="spool overlap")
-        self.dp_small = p(self, "dp_small", dp_small, unit="Pa", description="regularization")
-        self.omega = p(self, "omega", omega, unit="rad/s", description="spool eigenfrequency")
-        self.D = p(self, "D", D, unit="1", description="spool damping ratio")
+        self.c_V = p(
+            self,
+            "c_V",
+            c_V,
+            unit="m^3/(s*Pa^0.5)",
+            description="flow coefficient",
+            domain=POSITIVE,
+        )
+        self.x_o = p(self, "x_o", x_o, unit="1", description="spool overlap", domain=OVERLAP)
+        self.dp_small = p(
+            self, "dp_small", dp_small, unit="Pa", description="regularization", domain=POSITIVE
+        )
+        self.omega = p(
+            self, "omega", omega, unit="rad/s", description="spool eigenfrequency", domain=POSITIVE
+        )
+        self.D = p(self, "D", D, unit="1", description="spool damping ratio", domain=NON_NEGATIVE)
         self.P = HydraulicPort("P")
         self.add(self.P)
         self.T = HydraulicPort("T")
@@ -214,10 +240,11 @@ class DifferentialCylinder(Component):
         P_leakage = Q_Li*(p_B - p_A)                           [W]  (>= 0)
         P_compression = p_A*C_hA*der(p_A) + p_B*C_hB*der(p_B)  [W]
 
-    Parameters: ``A_p`` [m^2] piston area, ``alpha`` [-] area ratio (rod side / piston
-    side), ``stroke`` [m], ``V_0A``, ``V_0B`` [m^3] dead volumes, ``E_max`` [Pa],
-    ``C_Li`` [m^3/(s*Pa)] leakage coefficient. Limits (reported): ``0 <= x_p <= stroke``;
-    ``p_min <= p_A, p_B <= p_max`` where given (``None``: no limit).
+    Parameters: ``A_p`` [m^2] > 0 piston area, ``alpha`` [-] in (0, 1] area ratio (rod
+    side / piston side), ``stroke`` [m] > 0, ``V_0A``, ``V_0B`` [m^3] > 0 dead volumes,
+    ``E_max`` [Pa] > 0, ``C_Li`` [m^3/(s*Pa)] >= 0 leakage coefficient. Limits
+    (reported): ``0 <= x_p <= stroke``; ``p_min <= p_A, p_B <= p_max`` where given
+    (``None``: no limit).
 
     ``x_start`` [m] with ``fixed`` (default True: a steady state leaves the position
     free); ``p_start`` [Pa]: start value (first guess) of both chamber pressures. No
@@ -243,13 +270,23 @@ class DifferentialCylinder(Component):
     ):
         super().__init__(name, "differential cylinder, paper eqs. 13-14, 19-21")
         p = shared_parameter
-        self.A_p = p(self, "A_p", A_p, unit="m^2", description="piston area")
-        self.alpha = p(self, "alpha", alpha, unit="1", description="area ratio")
-        self.stroke = p(self, "stroke", stroke, unit="m", description="stroke")
-        self.V_0A = p(self, "V_0A", V_0A, unit="m^3", description="dead volume A")
-        self.V_0B = p(self, "V_0B", V_0B, unit="m^3", description="dead volume B")
-        self.E_max = p(self, "E_max", E_max, unit="Pa", description="oil bulk modulus")
-        self.C_Li = p(self, "C_Li", C_Li, unit="m^3/(s*Pa)", description="leakage coefficient")
+        pos = POSITIVE
+        self.A_p = p(self, "A_p", A_p, unit="m^2", description="piston area", domain=pos)
+        # The annulus is at most the piston area (1: a double-rod cylinder), and zero
+        # leaves the rod side without an area.
+        self.alpha = p(self, "alpha", alpha, unit="1", description="area ratio", domain=FRACTION)
+        self.stroke = p(self, "stroke", stroke, unit="m", description="stroke", domain=pos)
+        self.V_0A = p(self, "V_0A", V_0A, unit="m^3", description="dead volume A", domain=pos)
+        self.V_0B = p(self, "V_0B", V_0B, unit="m^3", description="dead volume B", domain=pos)
+        self.E_max = p(self, "E_max", E_max, unit="Pa", description="oil bulk modulus", domain=pos)
+        self.C_Li = p(
+            self,
+            "C_Li",
+            C_Li,
+            unit="m^3/(s*Pa)",
+            description="leakage coefficient",
+            domain=NON_NEGATIVE,
+        )
         self.A = HydraulicPort("A")
         self.add(self.A)
         self.B = HydraulicPort("B")
@@ -306,7 +343,7 @@ class FixedVolume(Component):
     ``Vessels.ClosedVolume``).
 
     Equations: ``port.p = p``; ``C_h*E'(p) = V`` (paper eqs. 20, 21);
-    ``C_h*der(p) = port.q``. ``V`` [m^3], ``E_max`` [Pa]; ``p_start`` [Pa] with
+    ``C_h*der(p) = port.q``. ``V`` [m^3] > 0, ``E_max`` [Pa] > 0; ``p_start`` [Pa] with
     ``fixed`` makes the start pressure an initial condition.
     """
 
@@ -320,8 +357,9 @@ class FixedVolume(Component):
         fixed: bool = False,
     ):
         super().__init__(name, "fixed volume")
-        self.V = shared_parameter(self, "V", V, unit="m^3", description="volume")
-        self.E_max = shared_parameter(self, "E_max", E_max, unit="Pa", description="bulk modulus")
+        p = shared_parameter
+        self.V = p(self, "V", V, unit="m^3", description="volume", domain=POSITIVE)
+        self.E_max = p(self, "E_max", E_max, unit="Pa", description="bulk modulus", domain=POSITIVE)
         self.port = HydraulicPort("port")
         self.add(self.port)
         self.p = self.variable("p", unit="Pa", nominal=1e7, start=p_start, fixed=fixed)

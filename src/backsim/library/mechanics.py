@@ -9,15 +9,19 @@ Parameters of every component may be given as a number (the component then decla
 own parameter, e.g. ``mass.m``) or as a :class:`~backsim.model.variables.Parameter` of an
 enclosing component (the component then uses that one and declares none: this is how a
 composed drive exposes one parameter ``m`` under the same name as a flat model).
+
+Parameters declare their physical domain (a mass > 0, a friction force >= 0); a shared
+parameter of an enclosing component is restricted to it as well, so that a run with a
+value outside is refused whichever component declared the parameter.
 """
 
 from __future__ import annotations
 
 import math
 
-from backsim.model.component import Component, Connector
+from backsim.model.component import Component, Connector, ModelError
 from backsim.model.functions import atan, exp
-from backsim.model.variables import Parameter, Variable, der
+from backsim.model.variables import NON_NEGATIVE, POSITIVE, Domain, Parameter, Variable, der
 
 __all__ = [
     "Damper",
@@ -39,17 +43,30 @@ ParameterLike = float | Parameter
 
 
 def shared_parameter(
-    component: Component, name: str, value: ParameterLike, *, unit: str, description: str = ""
+    component: Component,
+    name: str,
+    value: ParameterLike,
+    *,
+    unit: str,
+    description: str = "",
+    domain: Domain | None = None,
 ) -> Parameter:
     """``value`` itself if it is a :class:`Parameter`, else a new parameter of ``component``.
 
     A component written with this helper accepts either a number (it declares its own
     parameter ``name``) or a parameter of an enclosing component (shared, so that the
-    enclosing component's parameter is the one a run sets).
+    enclosing component's parameter is the one a run sets). ``domain``: the values the
+    component admits (:class:`~backsim.model.variables.Domain`); a shared parameter is
+    restricted to them too (ModelError if its value is outside).
     """
     if isinstance(value, Parameter):
+        if domain is not None:
+            try:
+                value.restrict(domain)
+            except ValueError as err:
+                raise ModelError(f"{component.path_or_name}: {err}") from None
         return value
-    return component.parameter(name, value, unit=unit, description=description)
+    return component.parameter(name, value, unit=unit, description=description, domain=domain)
 
 
 class Flange(Connector):
@@ -76,7 +93,7 @@ class Mass(Component):
                                                        forces of the connected parts)
         E_kinetic = m*v^2/2                           [J]
 
-    ``m`` [kg]. ``s_start`` [m], ``v_start`` [m/s]: start values; ``fixed=True`` makes
+    ``m`` [kg] > 0. ``s_start`` [m], ``v_start`` [m/s]: start values; ``fixed=True`` makes
     them initial conditions (needed for a forward run starting at rest, where a steady
     state leaves the position free).
     """
@@ -91,7 +108,7 @@ class Mass(Component):
         fixed: bool = False,
     ):
         super().__init__(name, "translational mass")
-        self.m = shared_parameter(self, "m", m, unit="kg", description="mass")
+        self.m = shared_parameter(self, "m", m, unit="kg", description="mass", domain=POSITIVE)
         self.flange_a = Flange("flange_a")
         self.add(self.flange_a)
         self.flange_b = Flange("flange_b")
@@ -136,12 +153,14 @@ class Spring(Component):
         flange_b.f = f,   flange_a.f = -f
         E_potential = c*(s_rel - s_rel0)^2/2          [J]
 
-    ``c`` [N/m], ``s_rel0`` [m] unstretched length.
+    ``c`` [N/m] > 0, ``s_rel0`` [m] unstretched length.
     """
 
     def __init__(self, name: str, c: ParameterLike, s_rel0: ParameterLike = 0.0):
         super().__init__(name, "linear spring")
-        self.c = shared_parameter(self, "c", c, unit="N/m", description="stiffness")
+        self.c = shared_parameter(
+            self, "c", c, unit="N/m", description="stiffness", domain=POSITIVE
+        )
         self.s_rel0 = shared_parameter(
             self, "s_rel0", s_rel0, unit="m", description="unstretched length"
         )
@@ -173,13 +192,15 @@ class Damper(Component):
         flange_b.f = f,   flange_a.f = -f
         P_loss = f*v_rel                              [W]  (dissipated, >= 0)
 
-    ``d`` [N*s/m]. The relative velocity is written from the flange positions, so the
+    ``d`` [N*s/m] >= 0. The relative velocity is written from the flange positions, so the
     damper adds no state of its own.
     """
 
     def __init__(self, name: str, d: ParameterLike):
         super().__init__(name, "linear damper")
-        self.d = shared_parameter(self, "d", d, unit="N*s/m", description="damping")
+        self.d = shared_parameter(
+            self, "d", d, unit="N*s/m", description="damping", domain=NON_NEGATIVE
+        )
         self.flange_a = Flange("flange_a")
         self.add(self.flange_a)
         self.flange_b = Flange("flange_b")
@@ -209,12 +230,13 @@ class StribeckFriction(Component):
         flange.f = F_f                  (the body feels -F_f: friction opposes motion)
         P_loss = F_f*v                                              [W]  (>= 0)
 
-    ``sigma`` [N*s/m] viscous coefficient, ``F_c0`` [N] Coulomb force, ``F_s0`` [N]
-    Stribeck (breakaway excess) force, ``c_s`` [m/s] Stribeck velocity, ``gamma`` [s/m]
-    steepness of the smooth sign. The smooth sign makes the model differentiable, so
-    index reduction may differentiate it. Modelica has no exact equivalent (cf. the
-    Stribeck curve of ``Translational.Components.MassWithStopAndFriction``, which is
-    non-smooth with stuck/sliding modes).
+    ``sigma`` [N*s/m] >= 0 viscous coefficient, ``F_c0`` [N] >= 0 Coulomb force, ``F_s0``
+    [N] >= 0 Stribeck (breakaway excess) force, ``c_s`` [m/s] > 0 Stribeck velocity,
+    ``gamma`` [s/m] > 0 steepness of the smooth sign. The smooth sign makes the model
+    differentiable, so index reduction may differentiate it. Modelica has no exact
+    equivalent (cf. the Stribeck curve of
+    ``Translational.Components.MassWithStopAndFriction``, which is non-smooth with
+    stuck/sliding modes).
     """
 
     def __init__(
@@ -228,11 +250,20 @@ class StribeckFriction(Component):
     ):
         super().__init__(name, "Stribeck friction, paper eqs. 22-24")
         p = shared_parameter
-        self.sigma = p(self, "sigma", sigma, unit="N*s/m", description="viscous friction")
-        self.F_c0 = p(self, "F_c0", F_c0, unit="N", description="Coulomb friction force")
-        self.F_s0 = p(self, "F_s0", F_s0, unit="N", description="Stribeck force")
-        self.c_s = p(self, "c_s", c_s, unit="m/s", description="Stribeck velocity")
-        self.gamma = p(self, "gamma", gamma, unit="s/m", description="smooth-sign steepness")
+        # Friction dissipates: no coefficient may be negative; c_s divides, and gamma
+        # > 0 keeps the smooth sign a sign.
+        nonneg, pos = NON_NEGATIVE, POSITIVE
+        self.sigma = p(
+            self, "sigma", sigma, unit="N*s/m", description="viscous friction", domain=nonneg
+        )
+        self.F_c0 = p(
+            self, "F_c0", F_c0, unit="N", description="Coulomb friction force", domain=nonneg
+        )
+        self.F_s0 = p(self, "F_s0", F_s0, unit="N", description="Stribeck force", domain=nonneg)
+        self.c_s = p(self, "c_s", c_s, unit="m/s", description="Stribeck velocity", domain=pos)
+        self.gamma = p(
+            self, "gamma", gamma, unit="s/m", description="smooth-sign steepness", domain=pos
+        )
         self.flange = Flange("flange")
         self.add(self.flange)
         self.v = self.variable("v", unit="m/s", nominal=0.1)

@@ -15,11 +15,21 @@ from __future__ import annotations
 
 import math
 
+from backsim.library.hydraulics import OVERLAP
 from backsim.model.component import Component
 from backsim.model.functions import atan, exp, max, reg_root
-from backsim.model.variables import Parameter, der
+from backsim.model.variables import FRACTION, NON_NEGATIVE, POSITIVE, Domain, Parameter, der
 
-__all__ = ["FlatServoDrive", "TABLE_1", "TABLE_2", "COMMON", "UNITS", "declare_parameters"]
+__all__ = [
+    "FlatServoDrive",
+    "TABLE_1",
+    "TABLE_2",
+    "COMMON",
+    "UNITS",
+    "DESCRIPTIONS",
+    "DOMAINS",
+    "declare_parameters",
+]
 
 #: Table 1 (original design), SI units.
 TABLE_1 = {"A_p": 7.6e-4, "alpha": 1.0, "c_V": 8.9e-8, "omega_V": 628.0}
@@ -70,11 +80,64 @@ UNITS = {
 }
 
 
+#: What each parameter is (for tables and messages).
+DESCRIPTIONS = {
+    "A_p": "piston area",
+    "alpha": "area ratio, annulus to piston",
+    "c_V": "valve flow gain",
+    "omega_V": "valve natural frequency",
+    "C_Li": "internal leakage coefficient",
+    "c_s": "Stribeck velocity",
+    "D_V": "damping ratio of the spool",
+    "E_max": "bulk modulus at infinite pressure",
+    "F_c0": "Coulomb friction",
+    "F_s0": "static friction",
+    "m": "moving mass",
+    "p_S": "supply pressure",
+    "p_T": "tank pressure",
+    "s": "stroke",
+    "x_o": "valve overlap, negative for an underlap",
+    "gamma": "sharpness of the smooth sign in the friction law",
+    "sigma": "viscous friction",
+    "V_0A": "dead volume, chamber A",
+    "V_0B": "dead volume, chamber B",
+    "dp_small": "regularization of the square-root flow law",
+}
+
+#: Admissible values of each parameter, the same as the library components declare
+#: (:mod:`backsim.library.hydraulics`, :mod:`backsim.library.mechanics`): pressures are
+#: absolute, friction and leakage dissipate, the annulus is at most the piston area.
+DOMAINS: dict[str, Domain] = {
+    "A_p": POSITIVE,
+    "alpha": FRACTION,
+    "c_V": POSITIVE,
+    "omega_V": POSITIVE,
+    "C_Li": NON_NEGATIVE,
+    "c_s": POSITIVE,
+    "D_V": NON_NEGATIVE,
+    "E_max": POSITIVE,
+    "F_c0": NON_NEGATIVE,
+    "F_s0": NON_NEGATIVE,
+    "m": POSITIVE,
+    "p_S": POSITIVE,
+    "p_T": NON_NEGATIVE,
+    "s": POSITIVE,
+    "x_o": OVERLAP,
+    "gamma": POSITIVE,
+    "sigma": NON_NEGATIVE,
+    "V_0A": POSITIVE,
+    "V_0B": POSITIVE,
+    "dp_small": POSITIVE,
+}
+
+
 def declare_parameters(
     component: Component, overrides: dict[str, float]
 ) -> tuple[dict[str, float], dict[str, Parameter]]:
-    """Declare the drive's parameters (Table 1 and the common values, then ``overrides``)
-    on ``component``; returns their values and the Parameter objects by name."""
+    """Declare the drive's parameters (Table 1 and the common values, then ``overrides``,
+    SI units) on ``component``, each with its unit, description and domain
+    (:data:`DOMAINS`: an override outside is a ModelError); returns their values and the
+    Parameter objects by name."""
     values = {**COMMON, **TABLE_1}
     unknown = set(overrides) - set(values)
     if unknown:
@@ -83,7 +146,10 @@ def declare_parameters(
             f"known: {sorted(values)}"
         )
     values.update(overrides)
-    return values, {k: component.parameter(k, v, unit=UNITS[k]) for k, v in values.items()}
+    return values, {
+        k: component.parameter(k, v, unit=UNITS[k], description=DESCRIPTIONS[k], domain=DOMAINS[k])
+        for k, v in values.items()
+    }
 
 
 def bulk_modulus(p, E_max):  # type: ignore[no-untyped-def]

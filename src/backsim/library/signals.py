@@ -7,8 +7,10 @@ variable they drive (SI); time is in seconds, frequencies in Hz, phases in rad.
 Piecewise signals (:class:`Step`, :class:`Ramp`, :class:`PiecewiseLinear`, :class:`Table`,
 :class:`Sine` with a start time) choose their piece by ``t_seg`` (a time strictly inside the
 current segment between two breakpoints) and evaluate that piece's formula at ``t``; they
-never compare ``t`` itself, so the integrator sees smooth right-hand sides. Derivatives of
-any order ``k >= 0`` are returned piecewise (a jump at a breakpoint contributes no Dirac
+never compare ``t`` itself, so the integrator sees smooth right-hand sides (a sampled
+:class:`Table`, large measured data, is the exception: it interpolates at ``t`` with no
+breakpoints, continuous but kinked at every sample). Derivatives of any order ``k >= 0``
+are returned piecewise (a jump at a breakpoint contributes no Dirac
 term); ``supplies`` says up to which order they are exact:
 
 ==================  ==========================  =============================================
@@ -19,6 +21,7 @@ Expression          inf                         none
 Sine                inf (0 or 1 with a start)   value / slope at ``start_time``
 Step                0                           the value
 Ramp, PWL, Table    1                           the slope
+Table, sampled      0                           none: no breakpoints (see Table)
 Spline              2                           the third derivative (at knots)
 Gain(s)             s.supplies
 Sum(s1, s2, ...)    min(s_i.supplies)
@@ -32,7 +35,9 @@ import csv
 import functools
 import itertools
 import math
+import os
 import re
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,6 +54,7 @@ from backsim.library.filters import (
     design_lowpass,
 )
 from backsim.model.signal import Signal, segment_time
+from backsim.units import UnitError, parse_unit, registry
 
 __all__ = [
     "Constant",
@@ -61,8 +67,12 @@ __all__ = [
     "Spline",
     "Step",
     "Sum",
+    "MAX_TABLE_POINTS",
+    "SAMPLED_ABOVE",
+    "TABLE_BYTES_PER_POINT",
     "Table",
     "TableError",
+    "TableTooLarge",
 ]
 
 
@@ -359,20 +369,7 @@ class PiecewiseLinear(Signal):
     supplies = 1
 
     def __post_init__(self) -> None:
-        times = _real_sequence("times", self.times)
-        values = _real_sequence("values", self.values)
-        if len(times) == 0:
-            raise ValueError("times must contain at least one point")
-        if len(values) != len(times):
-            raise ValueError(
-                f"values must have as many entries as times ({len(times)}); got {len(values)}"
-            )
-        for i in range(1, len(times)):
-            if not times[i] > times[i - 1]:
-                raise ValueError(
-                    f"times must be strictly increasing; times[{i}] = {times[i]!r} follows "
-                    f"times[{i - 1}] = {times[i - 1]!r}"
-                )
+        times, values = _knots(self.times, self.values)
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "values", values)
         if len(times) > _TREE_MAX:
@@ -394,8 +391,33 @@ class PiecewiseLinear(Signal):
 def _real_sequence(name: str, seq: object) -> tuple[float, ...]:
     if isinstance(seq, (str, bytes)) or not hasattr(seq, "__iter__"):
         raise ValueError(f"{name} must be a sequence of real numbers; got {seq!r}")
+    if isinstance(seq, np.ndarray) and seq.ndim == 1 and seq.dtype.kind in "iuf":
+        if np.all(np.isfinite(seq)):  # measured tables: checked at once, not item by item
+            return tuple(seq.astype(float).tolist())
+    elif isinstance(seq, tuple) and set(map(type, seq)) == {float}:  # C speed, no bools
+        if np.all(np.isfinite(np.fromiter(seq, float, len(seq)))):
+            return seq  # already a tuple of finite floats: kept, not copied
     items = list(seq)  # type: ignore[call-overload]
     return tuple(_real(f"{name}[{i}]", v) for i, v in enumerate(items))
+
+
+def _knots(times: object, values: object) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """``(times, values)`` of a table as tuples of floats, or ValueError naming the first
+    bad entry: at least one point, as many values as times, times strictly increasing."""
+    tt = _real_sequence("times", times)
+    vv = _real_sequence("values", values)
+    if len(tt) == 0:
+        raise ValueError("times must contain at least one point")
+    if len(vv) != len(tt):
+        raise ValueError(f"values must have as many entries as times ({len(tt)}); got {len(vv)}")
+    bad = np.flatnonzero(~(np.diff(np.fromiter(tt, float, len(tt))) > 0.0))
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise ValueError(
+            f"times must be strictly increasing; times[{i}] = {tt[i]!r} follows "
+            f"times[{i - 1}] = {tt[i - 1]!r}"
+        )
+    return tt, vv
 
 
 @dataclass(frozen=True)
@@ -510,37 +532,257 @@ def _split_header(cell: str) -> tuple[str, str | None]:
     return cell.strip(), None
 
 
-@functools.lru_cache(maxsize=1)
-def _ureg() -> Any:
-    import pint
-
-    return pint.UnitRegistry()
-
-
 def _unit(text: str) -> Any:
-    return _ureg().Unit(text)
+    # The strict grammar of backsim.units: a header's unit is read, never evaluated.
+    return parse_unit(text)
 
 
 def _blank(row: list[str]) -> bool:
     return len(row) == 0 or (len(row) == 1 and row[0].strip() == "")
 
 
+#: Tables with more points than this are taken as sampled data (see :class:`Table`).
+SAMPLED_ABOVE = 1000
+
+#: Most points a table read from a CSV file may have, whatever the memory available.
+MAX_TABLE_POINTS = 20_000_000
+
+#: Memory one table point may cost while a case is read, built and run [bytes]. Measured
+#: for a 1e6-point duty cycle of the servo case: about 150 B interpreted (the tuples of
+#: times and values, the CasADi interpolant), about 1 kB with jit (the generated C code
+#: holds the data as text, and gcc needs about 480 B per point to compile it); 1.5 times
+#: that, as a margin.
+TABLE_BYTES_PER_POINT = 1500
+
+
+class TableTooLarge(TableError):
+    """A CSV table with more rows than fit in memory; ``rows`` is the count found and
+    ``limit`` the most points allowed here."""
+
+    def __init__(self, path: str | Path, message: str, *, rows: int, limit: int) -> None:
+        self.rows = rows
+        self.limit = limit
+        super().__init__(path, message)
+
+
+def _available_memory() -> int | None:
+    """Memory [bytes] this process can still allocate: the smaller of the system's
+    ``MemAvailable`` and what the cgroup (container) limit leaves; None if unknown."""
+    found: list[int] = []
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                found.append(int(line.split()[1]) * 1024)
+                break
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        if limit != "max":
+            used = int(Path("/sys/fs/cgroup/memory.current").read_text().strip())
+            found.append(max(int(limit) - used, 0))
+    except (OSError, ValueError):
+        pass
+    if not found:
+        try:  # other POSIX systems
+            found.append(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+        except (AttributeError, OSError, ValueError):
+            return None
+    return min(found)
+
+
+def _check_rows(path: Path) -> None:
+    """Refuse a file with more lines than table points fit here, before parsing it.
+
+    The lines are counted in 16 MB blocks (a bound on the rows: the header and blank
+    lines are counted too), so nothing of the size of the table is allocated first.
+    """
+    avail = _available_memory()
+    limit = MAX_TABLE_POINTS
+    why = f"at most {MAX_TABLE_POINTS:,} points"
+    if avail is not None and avail // TABLE_BYTES_PER_POINT < limit:
+        limit = avail // TABLE_BYTES_PER_POINT
+        why = (
+            f"about {TABLE_BYTES_PER_POINT} bytes per point, {avail / 1e9:.1f} GB of memory "
+            f"available"
+        )
+    rows, tail, stopped = 0, b"\n", False
+    with path.open("rb") as fh:
+        while block := fh.read(1 << 24):
+            rows += block.count(b"\n")
+            tail = block[-1:]
+            if rows > limit + 1:
+                stopped = True  # enough counted: the rest need not be read
+                break
+    rows += tail != b"\n"  # a last line without a line break
+    data_rows = rows - 1  # the header is no point
+    if data_rows > limit:
+        found = f"over {data_rows:,}" if stopped else f"{data_rows:,}"
+        raise TableTooLarge(
+            path,
+            f"{found} data rows, more points than a table may have here ({limit:,}: {why}); "
+            "resample the measurement to fewer points (e.g. at the simulation's output step) "
+            "or simulate it in parts",
+            rows=data_rows,
+            limit=limit,
+        )
+
+
+def _fast_columns(
+    path: Path, delimiter: str, skip: int, ti: int, vi: int
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The time and value columns below the header, parsed by numpy in C; None where
+    anything is unusual (a bad or missing cell, a non-finite number, times not strictly
+    increasing, no rows): the row-by-row reader then gives the precise message.
+
+    ``numpy.loadtxt`` converts with the same function as Python's ``float``, so an
+    accepted file gives the same numbers as the row-by-row reader; it is not given the
+    quote character, and a file with a quote or NUL below the header is left to the
+    ``csv`` module, which decides on it as before.
+    """
+    try:
+        # A quote anywhere below the header (even in a column not read, even unbalanced) or
+        # a NUL byte is the csv module's to judge: numpy would read past it.
+        with path.open(newline="", encoding="utf-8-sig") as fh:
+            for _ in range(skip):
+                fh.readline()  # the same lines as the csv module counts (\r, \n, \r\n)
+            while chunk := fh.read(1 << 24):
+                if '"' in chunk or "\0" in chunk:
+                    return None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "input contained no data"
+            data = np.loadtxt(
+                path,
+                dtype=float,
+                delimiter=delimiter,
+                comments=None,
+                skiprows=skip,
+                usecols=(ti, vi),
+                quotechar=None,  # a quoted cell is left to the row-by-row reader
+                ndmin=2,
+                encoding="utf-8-sig",
+            )
+    except (ValueError, IndexError, OSError):
+        return None
+    if data.shape[0] == 0 or not np.all(np.isfinite(data)):
+        return None
+    t, v = np.ascontiguousarray(data[:, 0]), np.ascontiguousarray(data[:, 1])
+    if not np.all(np.diff(t) > 0.0):
+        return None
+    return t, v
+
+
+def _padded(times: tuple[float, ...], values: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """The points with one more on each side, at the end values: a linear interpolant
+    through them is constant outside the table.
+
+    CasADi extrapolates the outer segments linearly, here with slope 0, so no ``fmin`` or
+    ``fmax`` on time enters the model (the compiler would lock those into modes).
+    """
+    tt = np.fromiter(times, float, len(times))
+    vv = np.fromiter(values, float, len(values))
+    pad = max(1.0, float(tt[-1] - tt[0]), abs(float(tt[0])), abs(float(tt[-1])))
+    grid = np.r_[tt[0] - pad, tt, tt[-1] + pad]
+    if not (np.all(np.isfinite(grid)) and np.all(np.diff(grid) > 0.0)):
+        raise ValueError("times are too large in magnitude for a sampled table")
+    return grid, np.r_[vv[0], vv, vv[-1]]
+
+
 @dataclass(frozen=True)
 class Table(PiecewiseLinear):
-    """A :class:`PiecewiseLinear` signal read from a CSV file (see :meth:`from_csv`).
+    """Linear interpolation through measured or tabulated points, constant outside; most
+    often read from a CSV file (see :meth:`from_csv`).
 
-    ``times`` [s] and ``values`` (SI) as for :class:`PiecewiseLinear`; ``source`` is the
-    file, ``column`` the value column, ``unit`` the unit the file's values were given in.
+    ``times`` [s] strictly increasing and ``values`` (SI) as for :class:`PiecewiseLinear`;
+    ``source`` is the file, ``column`` the value column, ``unit`` the unit the file's
+    values were given in. ``sampled`` chooses how the table meets the integrator; None
+    (default) means ``len(times) > SAMPLED_ABOVE`` (1000):
+
+    * **exact** (``sampled=False``, small tables): as :class:`PiecewiseLinear`, every point
+      is a breakpoint (the integration restarts there, a few ms each) and the piece is
+      chosen by ``t_seg``: the corners are exact and the slope is supplied
+      (``supplies = 1``). Up to 32 points the piece is selected by a tree of ``if_else``,
+      above by an exact O(log n) lookup of two CasADi interpolants.
+    * **sampled** (``sampled=True``, large measured tables, 1e5-1e6 samples): data sampled
+      finely. ``y(t)`` is one CasADi ``interpolant('linear')`` evaluated at ``t`` itself
+      (binary search, O(log n) per evaluation; the expression does not grow with the
+      table); there are no breakpoints, so the integration never restarts at a sample
+      and its step is set by its error control and the run's ``max_step``, not by the
+      sample spacing: a feature shorter than the integrator's step can be stepped over.
+      The value is continuous, the slope jumps at every sample, so ``supplies = 0``: a
+      model that differentiates the table needs a filter (which measured data needs
+      anyway); ``y'`` (the piecewise-constant slope, the interpolant's Jacobian) and
+      ``y^(k>=2) = 0`` are still returned.
+
+    Both give the same values: ``numpy.interp(t, times, values)`` to rounding.
     """
 
     source: str = ""
     column: str = ""
     unit: str | None = None
+    sampled: bool | None = None
+
+    def __post_init__(self) -> None:
+        times, values = _knots(self.times, self.values)
+        if self.sampled is not None and not isinstance(self.sampled, bool):
+            raise ValueError(f"sampled must be True, False or None; got {self.sampled!r}")
+        sampled = len(times) > SAMPLED_ABOVE if self.sampled is None else self.sampled
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "values", values)
+        object.__setattr__(self, "sampled", sampled)
+        if sampled:
+            _padded(times, values)  # refuse unusable times now, not at the first use
+        elif len(times) > _TREE_MAX:
+            object.__setattr__(self, "_lookup", _PieceLookup(times, values))
+
+    @property
+    def supplies(self) -> float:  # type: ignore[override]
+        return 0 if self.sampled else 1
+
+    # The interpolants are built on first use (a table read only to be copied, as a case
+    # file's is, never builds one); cached_property writes past the frozen __setattr__.
+    @functools.cached_property
+    def _sampled_fn(self) -> ca.Function:
+        grid, vals = _padded(self.times, self.values)
+        name = _safe(f"table_{self.column or 'values'}")
+        return ca.interpolant(name, "linear", [grid], vals)  # binary search for large n
+
+    @functools.cached_property
+    def _sampled_slope(self) -> ca.Function:
+        # the Jacobian function holds a second copy of the data: only if a slope is asked
+        tau = ca.SX.sym("tau")
+        slope = ca.jacobian(self._sampled_fn(tau), tau)
+        return ca.Function(f"{self._sampled_fn.name()}_slope", [tau], [slope])
+
+    def derivative(self, k: int, t: ca.SX, t_seg: ca.SX, x: ca.SX) -> ca.SX:
+        k = _order_k(k)
+        if not self.sampled:
+            return super().derivative(k, t, t_seg, x)
+        if k >= 2:
+            return ca.SX(0.0)
+        fn = self._sampled_fn if k == 0 else self._sampled_slope
+        return fn(_sx(t))
+
+    def breakpoints(self) -> tuple[float, ...]:
+        return () if self.sampled else self.times
 
     def describe(self) -> str:
+        kind = "sampled" if self.sampled else "piecewise-linear"
         if not self.source:
-            return "a piecewise-linear table"
-        return f"a piecewise-linear table ({Path(self.source).name}, column {self.column!r})"
+            return f"a {kind} table" + (f" ({len(self.times):,} points)" if self.sampled else "")
+        where = f"{Path(self.source).name}, column {self.column!r}"
+        if self.sampled:
+            where += f", {len(self.times):,} points"
+        return f"a {kind} table ({where})"
+
+    def advice(self, needed: int) -> str:
+        if not self.sampled:
+            return super().advice(needed)
+        return (
+            f"use a filter of order >= {needed}: a sampled table (more than {SAMPLED_ABOVE} "
+            "points) supplies no derivative, its slope jumps at every sample; or declare it "
+            "exact (sampled = false), which restarts the integration at each of its points"
+        )
 
     @classmethod
     def from_csv(
@@ -552,6 +794,7 @@ class Table(PiecewiseLinear):
         *,
         time_unit: str | None = None,
         delimiter: str = ",",
+        sampled: bool | None = None,
     ) -> Table:
         """Read a table from a CSV file with a header row.
 
@@ -559,7 +802,13 @@ class Table(PiecewiseLinear):
         ``"x (mm)"`` (then ``value_column="x"`` or the full text selects it). Times must be
         strictly increasing and every cell of the two columns a finite number; otherwise a
         :class:`TableError` (a ValueError) names the file and the line. Blank lines are
-        skipped.
+        skipped. ``sampled`` as for :class:`Table` (None: by the number of rows).
+
+        Size: before anything is parsed, the file's lines are counted against the
+        points that fit in memory (:data:`MAX_TABLE_POINTS`, and the available memory
+        at :data:`TABLE_BYTES_PER_POINT` each); more raise :class:`TableTooLarge`.
+        The rows are parsed by numpy (about 1 s per million rows in all); a file numpy does
+        not accept as clean numbers is read again row by row for the precise message.
 
         Units (via pint; values are returned in SI base units):
 
@@ -588,9 +837,11 @@ class Table(PiecewiseLinear):
         with fh:
             reader = csv.reader(fh, delimiter=delimiter, strict=True)
             try:
-                header, header_line = None, 0
+                _check_rows(path)
+                header, header_line, raw = None, 0, []
                 for row in reader:
                     if not _blank(row):
+                        raw = row
                         header, header_line = [c.strip() for c in row], reader.line_num
                         break
                 if header is None:
@@ -622,42 +873,62 @@ class Table(PiecewiseLinear):
                         column=v_name,
                     )
                 v_unit = v_unit if v_unit is not None else want
-                times: list[float] = []
-                values: list[float] = []
-                lines: list[int] = []
-                for row in reader:
-                    if _blank(row):
-                        continue
-                    ln = reader.line_num
-                    t = _number(path, ln, row, ti, header[ti])
-                    v = _number(path, ln, row, vi, header[vi])
-                    if times and t <= times[-1]:
-                        what = "duplicate time" if t == times[-1] else "time decreases:"
-                        raise TableError(
-                            path,
-                            f"{what} {t!r} after {times[-1]!r} on line {lines[-1]}; "
-                            f"times must be strictly increasing",
-                            line=ln,
-                        )
-                    times.append(t)
-                    values.append(v)
-                    lines.append(ln)
+                # numpy counts physical lines to skip: only for a header on one line
+                one_line = not any("\n" in c or "\r" in c for c in raw)
+                fast = _fast_columns(path, delimiter, header_line, ti, vi) if one_line else None
+                if fast is not None:
+                    t_in, v_in = fast
+                else:
+                    t_in, v_in = _rows(path, reader, ti, vi, header, header_line)
             except csv.Error as exc:
                 raise TableError(path, f"malformed CSV: {exc}", line=reader.line_num) from exc
-        if not times:
-            raise TableError(path, "no data rows below the header", line=header_line)
+            except UnicodeDecodeError as exc:
+                raise TableError(
+                    path, f"is not UTF-8 text ({exc.reason}); save it as UTF-8 CSV"
+                ) from None
 
-        t_arr = _to_si(np.asarray(times), t_unit)
-        v_arr = _to_si(np.asarray(values), v_unit)
+        t_arr = _to_si(t_in, t_unit)
+        v_arr = _to_si(v_in, v_unit)
         if np.any(np.diff(t_arr) <= 0.0):  # cannot happen for a positive scale; be safe
             raise TableError(path, "times are not strictly increasing after unit conversion")
         return cls(
-            times=tuple(float(x) for x in t_arr),
-            values=tuple(float(x) for x in v_arr),
+            times=t_arr,
+            values=v_arr,
             source=str(path),
             column=v_name,
             unit=None if v_unit is None else str(v_unit_text or unit),
+            sampled=sampled,
         )
+
+
+def _rows(
+    path: Path, reader: Any, ti: int, vi: int, header: list[str], header_line: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The two columns read row by row from ``reader`` (just below the header), with a
+    :class:`TableError` naming the line of the first bad cell or time."""
+    times: list[float] = []
+    values: list[float] = []
+    lines: list[int] = []
+    for row in reader:
+        if _blank(row):
+            continue
+        ln = reader.line_num
+        t = _number(path, ln, row, ti, header[ti])
+        v = _number(path, ln, row, vi, header[vi])
+        if times and t <= times[-1]:
+            what = "duplicate time" if t == times[-1] else "time decreases:"
+            raise TableError(
+                path,
+                f"{what} {t!r} after {times[-1]!r} on line {lines[-1]}; "
+                f"times must be strictly increasing",
+                line=ln,
+            )
+        times.append(t)
+        values.append(v)
+        lines.append(ln)
+    if not times:
+        raise TableError(path, "no data rows below the header", line=header_line)
+    return np.asarray(times, dtype=float), np.asarray(values, dtype=float)
 
 
 def _parse_unit_arg(name: str, unit: str | None) -> Any:
@@ -667,8 +938,8 @@ def _parse_unit_arg(name: str, unit: str | None) -> Any:
         raise ValueError(f"{name} must be a unit string such as 'mm' or None; got {unit!r}")
     try:
         return _unit(unit)
-    except Exception as exc:  # pint raises several types for bad unit strings
-        raise ValueError(f"{name}: {unit!r} is not a known unit ({exc})") from exc
+    except UnitError as exc:
+        raise ValueError(f"{name}: {unit!r} is not a known unit ({exc.problem})") from None
 
 
 def _header_unit(path: Path, line: int, cell: str, text: str | None) -> Any:
@@ -676,10 +947,10 @@ def _header_unit(path: Path, line: int, cell: str, text: str | None) -> Any:
         return None
     try:
         return _unit(text)
-    except Exception as exc:  # pint raises several types for bad unit strings
+    except UnitError as exc:
         raise TableError(
-            path, f"unknown unit {text!r} in header {cell!r} ({exc})", line=line
-        ) from exc
+            path, f"unknown unit {text!r} in header {cell!r} ({exc.problem})", line=line
+        ) from None
 
 
 def _is_time(u: Any) -> bool:
@@ -689,7 +960,7 @@ def _is_time(u: Any) -> bool:
 def _to_si(arr: np.ndarray, unit: Any) -> np.ndarray:
     if unit is None:
         return arr
-    q = _ureg().Quantity(arr, unit).to_base_units()
+    q = registry().Quantity(arr, unit).to_base_units()
     return np.asarray(q.magnitude, dtype=float)
 
 

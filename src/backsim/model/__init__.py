@@ -4,15 +4,27 @@ from backsim.model.component import Component, Connector, ModelError
 from backsim.model.expr import Equation, Expr, time
 from backsim.model.model import Model
 from backsim.model.signal import Signal
-from backsim.model.variables import Parameter, Variable, der
+from backsim.model.variables import (
+    FRACTION,
+    NON_NEGATIVE,
+    POSITIVE,
+    Domain,
+    Parameter,
+    Variable,
+    der,
+)
 
 __all__ = [
     "Component",
     "Connector",
+    "Domain",
     "Equation",
     "Expr",
+    "FRACTION",
     "Model",
     "ModelError",
+    "NON_NEGATIVE",
+    "POSITIVE",
     "Parameter",
     "Signal",
     "Variable",

@@ -15,7 +15,7 @@ from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
 from backsim.model.expr import Equation
-from backsim.model.variables import Parameter, Variable, _check_name
+from backsim.model.variables import Domain, Parameter, Variable, _check_name
 
 if TYPE_CHECKING:
     from backsim.model.signal import Signal
@@ -68,10 +68,24 @@ class Component:
         return self.variable(name, causality="output", **attributes)
 
     def parameter(
-        self, name: str, value: float, *, unit: str = "", description: str = ""
+        self,
+        name: str,
+        value: float,
+        *,
+        unit: str = "",
+        description: str = "",
+        domain: Domain | None = None,
     ) -> Parameter:
-        """Declare a parameter with its value in SI units."""
-        par = Parameter(name, value, unit=unit, description=description)
+        """Declare a parameter with its value in SI units and, where the physics has
+        one, its admissible values (``domain=POSITIVE`` for a mass, see
+        :class:`~backsim.model.variables.Domain`); a run outside it is refused."""
+        try:
+            par = Parameter(name, value, unit=unit, description=description, domain=domain)
+        except ValueError as err:
+            if domain is None:
+                raise
+            # A default outside its own domain is a mistake in the model: name the component.
+            raise ModelError(f"{self.path_or_name}: {err}") from None
         self._check_free(name)
         par.owner = self
         self._parameters[name] = par

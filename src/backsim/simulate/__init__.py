@@ -8,7 +8,12 @@ from collections.abc import Mapping
 from backsim.compiler import Compilation, compile_model
 from backsim.compiler.errors import BuildError, internal_error_text, raised_outside
 from backsim.model.model import Model
-from backsim.simulate.errors import InitializationError, NotInvertibleError, SimulationError
+from backsim.simulate.errors import (
+    InitializationError,
+    NotInvertibleError,
+    ParameterDomainError,
+    SimulationError,
+)
 from backsim.simulate.options import Limit, SimulationOptions
 from backsim.simulate.result import Extreme, Result
 from backsim.simulate.simulator import JitNote, Simulator
@@ -24,6 +29,7 @@ __all__ = [
     "SimulationError",
     "InitializationError",
     "NotInvertibleError",
+    "ParameterDomainError",
 ]
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 __all__ = [
     "SimulationError",
+    "ParameterDomainError",
     "InitializationError",
     "InverseUnstableError",
     "NotInvertibleError",
@@ -17,6 +18,20 @@ class SimulationError(RuntimeError):
         super().__init__(message)
         self.time = time
         self.partial = partial
+
+
+class ParameterDomainError(SimulationError):
+    """A run's parameter value lies outside the parameter's declared domain (a mass that
+    is not > 0, a ratio outside (0, 1]): the run is refused before it starts.
+
+    ``problems`` holds one ``(parameter name, value [SI], sentence)`` per value outside.
+    """
+
+    def __init__(
+        self, message: str, problems: tuple[tuple[str, float, str], ...], *, time: float
+    ) -> None:
+        super().__init__(message, time=time)
+        self.problems = problems
 
 
 class InitializationError(SimulationError):

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from backsim import interrupts
 from backsim.compiler.errors import BuildError
 from backsim.simulate.capture import captured_output
 from backsim.simulate.diagnostics import (
@@ -118,11 +119,14 @@ class Run:
         for solver in self.sim.solvers():
             solver.reset_counts()
         # Overflow in a trial value is caught by the finiteness checks, not a warning.
-        with captured_output(self.messages), np.errstate(all="ignore"):
+        # Ctrl-C / SIGTERM raise at the checks of the loop, not inside the integrator's
+        # callbacks (which would take them for a failed evaluation and go on).
+        with interrupts.deferred(), captured_output(self.messages), np.errstate(all="ignore"):
             try:
                 y = self._start(x_start)
                 grid = self.sim.grid
                 for k in range(len(grid.segments)):
+                    interrupts.check()
                     a, b = float(grid.edges[k]), float(grid.edges[k + 1])
                     if k > 0:
                         self.t_seg = 0.5 * (a + b)
@@ -175,6 +179,7 @@ class Run:
         t_last = a
         trouble = 0  # hard points met at the present output interval
         while i < len(targets):
+            interrupts.check()  # one call of the integrator at most since the last check
             self._check_work(t_last)
             if targets[i] - t_last <= 1e-12 * max(1.0, abs(t_last)):
                 # A restart at (or just before) an output point: nothing to integrate

@@ -21,8 +21,9 @@ from backsim.compiler import Compilation, reselect_states
 from backsim.compiler.blt import PivotProofs, failed_proofs, pivot_proofs
 from backsim.compiler.codegen import CompiledModel
 from backsim.compiler.errors import BuildError, internal_error_text, raised_outside
+from backsim.interrupts import Interrupted
 from backsim.simulate import native
-from backsim.simulate.errors import SimulationError
+from backsim.simulate.errors import ParameterDomainError, SimulationError
 from backsim.simulate.functions import ModelFunctions, RootLayout
 from backsim.simulate.grid import output_grid
 from backsim.simulate.jit import JitError, jit_default
@@ -307,6 +308,9 @@ class Simulator:
         bounds = np.array(
             [by_name[raw] if isinstance(raw, str) else float(raw) for _, _, raw in self.bounds]
         )
+        # Nonsense physics (a negative mass) first: the divisor checks would only name
+        # a symptom of it, and a run might even go through with it.
+        self.check_parameter_domains(p)
         self.check_parameter_divisors(p, self._default.compiled)
         self._use(self._default)
         run = Run(self, p, bounds)
@@ -318,7 +322,7 @@ class Simulator:
                     raise
                 # Never a raw numpy/CasADi traceback: a SimulationError with the results.
                 raise SimulationError(internal_error_text(err, "the run")) from None
-        except SimulationError as err:
+        except (SimulationError, Interrupted) as err:
             err.partial = self._result(run, tic, complete=False, message=str(err))
             raise
         finally:
@@ -361,6 +365,27 @@ class Simulator:
                 "model may divide by zero: it was proven safe for the values of the build, "
                 "but these divisors can vanish now: " + "; ".join(failed) + ". Build the "
                 "simulator with these values (bs.build), so that the tearing avoids them.",
+                time=self.options.t_start,
+            )
+
+    def check_parameter_domains(self, p: np.ndarray | Mapping[str, float]) -> None:
+        """Every value of ``p`` (the parameter vector, or name -> SI value overriding the
+        defaults) must lie in its parameter's declared domain; raises
+        :class:`ParameterDomainError` naming each one outside, its component and domain."""
+        if not isinstance(p, np.ndarray):
+            p = self._parameter_vector(p)
+        problems = []
+        for info, value in zip(self._default.compiled.parameters, p.tolist(), strict=True):
+            text = info.domain_problem(value)
+            if text:
+                problems.append((info.name, value, text))
+        if problems:
+            raise ParameterDomainError(
+                "; ".join(text for _, _, text in problems)
+                + ". The run is refused before it starts: give "
+                + ("it a value" if len(problems) == 1 else "each a value")
+                + " in that range.",
+                tuple(problems),
                 time=self.options.t_start,
             )
 

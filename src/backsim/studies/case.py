@@ -17,7 +17,6 @@ bundled models); a string is a quantity with its own unit, read by pint (``"200 
 from __future__ import annotations
 
 import difflib
-import functools
 import importlib
 import math
 import re
@@ -28,11 +27,23 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from backsim.io import name_problem
 from backsim.library.filters import KINDS, canonical_kind
 from backsim.library.signals import Constant, Filter, PiecewiseLinear, Step, Sum, Table
-from backsim.model.component import Component
+from backsim.model.component import Component, ModelError
 from backsim.model.model import Model
 from backsim.model.signal import Signal
+from backsim.model.variables import Domain, domain_problem
+from backsim.simulate.grid import MAX_OUTPUT_POINTS
+from backsim.units import (
+    UnitError,
+    convert,
+    dimension,
+    parse_quantity,
+    parse_unit,
+    same_dimension,
+    to_si,
+)
 
 __all__ = [
     "MODELS",
@@ -104,12 +115,16 @@ class ModelVariable:
 
 @dataclass(frozen=True)
 class ModelParameter:
-    """A parameter of the model with its default value [unit] and unit."""
+    """A parameter of the model with its default value [unit] and unit, the path of the
+    component that declares it (empty: the model) and its admissible values (``domain``
+    [unit], None: any)."""
 
     name: str
     unit: str
     value: float
     description: str = ""
+    component: str = ""
+    domain: Domain | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -139,23 +154,37 @@ class ModelInfo:
         return tuple(v.name for v in self.variables.values() if v.is_state)
 
 
-def describe_model(name: str) -> ModelInfo:
-    """Resolve a registered model name or ``"module:Class"`` and describe the model.
+def describe_model(name: str, file: str | Path | None = None) -> ModelInfo:
+    """Describe the model ``name``: a registered name (:data:`MODELS`), or, with
+    ``file``, the :class:`~backsim.model.component.Component` class ``name`` defined in
+    that Python file.
 
-    Raises ImportError, AttributeError or TypeError (with a readable message) when the
-    name does not lead to a class or function that returns a Component.
+    Nothing else is imported or called: the registered names stand for classes of
+    backsim's own libraries, and a model file is executed only because the case names
+    it (see docs/security.md). Raises :class:`ModelLookupError` with a readable message
+    when the name does not lead to a Component class that builds.
     """
     from backsim.compiler.flatten import flatten
 
-    target = name if ":" in name else MODELS[name]
-    module_name, _, attr = target.partition(":")
-    module = importlib.import_module(module_name)
-    factory = getattr(module, attr)
-    if not callable(factory):
-        raise TypeError(f"{target} is not a class or function")
-    system = factory()
+    if file is None:
+        if name not in MODELS:
+            raise ModelLookupError(f"unknown model {name!r}{_did_you_mean(name, MODELS)}")
+        target = MODELS[name]
+        module_name, _, attr = target.partition(":")
+        factory = getattr(importlib.import_module(module_name), attr)
+    else:
+        target = f"{file}:{name}"
+        factory = _class_from_file(Path(file), name)
+    try:
+        system = factory()
+    except ModelError:
+        raise
+    except Exception as exc:  # the user's model class failed to build
+        raise ModelLookupError(
+            f"{name}() failed: {type(exc).__name__}: {' '.join(str(exc).split())}"
+        ) from None
     if not isinstance(system, Component):
-        raise TypeError(f"{target}() returned {type(system).__name__}, not a Component")
+        raise ModelLookupError(f"{name}() returned {type(system).__name__}, not a Component")
     flat = flatten(Model(system))
     variables = {
         info.name: ModelVariable(
@@ -170,7 +199,9 @@ def describe_model(name: str) -> ModelInfo:
         for info, syms in zip(flat.variables, flat.symbols, strict=True)
     }
     parameters = {
-        p.name: ModelParameter(p.name, p.unit or "1", float(p.value), p.description)
+        p.name: ModelParameter(
+            p.name, p.unit or "1", float(p.value), p.description, p.component, p.domain
+        )
         for p in flat.parameters
     }
     return ModelInfo(
@@ -180,6 +211,66 @@ def describe_model(name: str) -> ModelInfo:
         variables=MappingProxyType(variables),
         parameters=MappingProxyType(parameters),
     )
+
+
+class ModelLookupError(LookupError):
+    """A model name or model file that does not lead to a Component class."""
+
+
+#: The largest model file read (a guard against reading a wrong file).
+MAX_MODEL_FILE = 4 * 1024 * 1024
+
+
+def _class_from_file(path: Path, name: str) -> Callable[[], Component]:
+    """The Component class ``name`` of the Python file ``path`` (executed once, in a
+    module of its own that is not put on ``sys.path`` nor into ``sys.modules``)."""
+    import hashlib
+    import importlib.util
+
+    if path.suffix != ".py":
+        raise ModelLookupError(f"{path} is not a Python file (.py)")
+    try:
+        source = path.read_bytes()
+    except OSError as exc:
+        raise ModelLookupError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if len(source) > MAX_MODEL_FILE:
+        raise ModelLookupError(f"{path} is larger than {MAX_MODEL_FILE // 2**20} MiB")
+    digest = hashlib.sha256(str(path.resolve()).encode() + source).hexdigest()[:16]
+    cached = _FILE_MODULES.get(digest)
+    if cached is None:
+        spec = importlib.util.spec_from_file_location(f"backsim_model_{digest}", path)
+        if spec is None or spec.loader is None:
+            raise ModelLookupError(f"{path} cannot be loaded as a Python module")
+        module = importlib.util.module_from_spec(spec)
+        try:
+            exec(compile(source, str(path), "exec"), module.__dict__)
+        except SystemExit:
+            raise ModelLookupError(f"{path} called exit() while being loaded") from None
+        except Exception as exc:  # any error in the user's file: reported, not raised
+            raise ModelLookupError(
+                f"{path} failed to load: {type(exc).__name__}: {' '.join(str(exc).split())}"
+            ) from None
+        cached = _FILE_MODULES[digest] = vars(module)
+    cls = cached.get(name)
+    if cls is None:
+        found = sorted(
+            k for k, v in cached.items() if isinstance(v, type) and issubclass(v, Component)
+        )
+        found = [k for k in found if k != "Component"]
+        raise ModelLookupError(
+            f"{path} defines no {name!r}{_did_you_mean(name, found)}"
+            + (f"; its Component classes: {', '.join(found)}" if found else "")
+        )
+    if not (isinstance(cls, type) and issubclass(cls, Component)):
+        raise ModelLookupError(
+            f"{name} in {path} is {type(cls).__name__}, not a Component class "
+            "(class NAME(Component) with a constructor that takes no arguments)"
+        )
+    return cls
+
+
+#: Namespaces of the model files loaded (by path and content), each executed once.
+_FILE_MODULES: dict[str, dict[str, Any]] = {}
 
 
 # -- what a case holds -----------------------------------------------------------------
@@ -204,6 +295,8 @@ class DutyCycleSignal:
     ``"csv"`` (the same, read from ``csv``), ``"steps"`` (``initial`` before
     ``times[0]``, then ``values[i]`` from ``times[i]`` on) or ``"constant"``
     (``values[0]``). Times in s, values in the model's unit of ``variable`` (``unit``).
+    ``sampled`` (csv only): exact breakpoints or sampled data, see
+    :class:`~backsim.library.signals.Table` (None: by the number of points).
     """
 
     variable: str
@@ -216,6 +309,7 @@ class DutyCycleSignal:
     csv: Path | None = None
     column: str = ""
     label: str = ""
+    sampled: bool | None = None
 
     def raw_signal(self) -> Signal:
         """The reference before its filter."""
@@ -229,7 +323,13 @@ class DutyCycleSignal:
             return steps[0] if len(steps) == 1 else Sum(*steps)
         if self.source == "csv":
             assert self.csv is not None
-            return Table(self.times, self.values, source=str(self.csv), column=self.column)
+            return Table(
+                self.times,
+                self.values,
+                source=str(self.csv),
+                column=self.column,
+                sampled=self.sampled,
+            )
         return PiecewiseLinear(self.times, self.values)
 
     def signal(self) -> Signal:
@@ -373,37 +473,33 @@ class Case:
         """The unit ``variable`` is shown in (``report.display_units``, else the model's)."""
         return self.report.display_units.get(variable, self.unit(variable))
 
+    def presentation(self) -> dict[str, object]:
+        """What a reader of the results needs to show them as the case does, as plain
+        data for the JSON files: display units (variable -> unit) and the limits
+        (variable, lower, upper: numbers in the model's unit or parameter names)."""
+        return {
+            "display_units": dict(self.report.display_units),
+            "limits": [
+                {
+                    "variable": lim.variable,
+                    "lower": lim.lower,
+                    "upper": lim.upper,
+                    "label": lim.label,
+                }
+                for lim in self.limits
+            ],
+        }
+
 
 # -- units -----------------------------------------------------------------------------
 
 
-@functools.lru_cache(maxsize=1)
-def _registry() -> Any:
-    import pint
-
-    return pint.UnitRegistry()
-
-
 def _unit(text: str) -> Any:
-    return _registry().Unit(text)
+    return parse_unit(text)
 
 
 def _dimension(unit: Any) -> str:
-    dim = str(unit.dimensionality)
-    return "no dimension" if dim == "dimensionless" else dim.replace(" ** ", "^")
-
-
-def convert(value: float, from_unit: str, to_unit: str) -> float:
-    """``value`` in ``from_unit`` expressed in ``to_unit`` (units of the same dimension)."""
-    if from_unit == to_unit:
-        return float(value)
-    q = _registry().Quantity(float(value), _unit(from_unit))
-    return float(q.to(_unit(to_unit)).magnitude)
-
-
-def same_dimension(a: str, b: str) -> bool:
-    """True if units ``a`` and ``b`` have the same dimension (``"bar"`` and ``"Pa"``)."""
-    return bool(_unit(a or "1").dimensionality == _unit(b or "1").dimensionality)
+    return dimension(unit)
 
 
 def _angular_mismatch(given: Any, target: Any) -> bool:
@@ -529,29 +625,26 @@ class _Reader:
                 v = convert(v, number_unit, unit)
         elif isinstance(value, str):
             try:
-                q = _registry().Quantity(value.strip())
-            except Exception as exc:  # pint raises several error types for bad strings
-                raise self.error(
-                    key, f"{value!r} is not a number with a unit ({exc})", expected
-                ) from None
-            if not hasattr(q, "units") or not value.strip():
-                raise self.error(key, f"{value!r} is not a number with a unit", expected)
-            if q.dimensionality != target.dimensionality:
+                number, given = parse_quantity(value)
+            except UnitError as err:
+                raise self.error(key, str(err), expected) from None
+            if given.dimensionality != target.dimensionality:
                 raise self.error(
                     key,
-                    f"{value!r} has dimension {_dimension(q.units)}, but {unit} "
+                    f"{value!r} has dimension {_dimension(given)}, but {unit} "
                     f"({_dimension(target)}) is needed",
                     expected,
                 )
-            if _angular_mismatch(q.units, target):
+            if _angular_mismatch(given, target):
                 raise self.error(
                     key,
                     f"{value!r}: Hz and rad/s differ by 2*pi",
                     f"a value in {unit} (an angular frequency is in rad/s, a frequency in Hz)",
                 )
-            v = float(q.to(target).magnitude)
-            if not math.isfinite(v):
-                raise self.error(key, f"{value!r} is not finite", expected)
+            try:
+                v = convert(number, given, target)
+            except UnitError as err:
+                raise self.error(key, str(err), expected) from None
         else:
             raise self.error(key, f"got {_kind(value)}", expected)
         if positive and v <= 0.0:
@@ -566,10 +659,8 @@ class _Reader:
         text = self.text(value, key, f"a unit string with the dimension of {like}")
         try:
             u = _unit(text)
-        except Exception as exc:  # pint raises several error types for bad strings
-            raise self.error(
-                key, f"{text!r} is not a unit ({exc})", f"a unit such as {like!r}"
-            ) from None
+        except UnitError as err:
+            raise self.error(key, str(err), f"a unit such as {like!r}") from None
         if u.dimensionality != _unit(like).dimensionality:
             raise self.error(
                 key,
@@ -665,25 +756,51 @@ def load_case(path: str | Path) -> Case:
 
 
 def _model(r: _Reader, data: object) -> tuple[ModelInfo, tuple[str, ...]]:
-    t = r.table(data, "model", ("name", "free"), ("name",))
-    name = r.text(t["name"], "model.name", "a registered model name or 'module:Class'")
-    expected = f"a registered model ({', '.join(MODELS)}) or 'package.module:Class'"
-    if ":" not in name and name not in MODELS:
+    t = r.table(data, "model", ("name", "file", "free"), ("name",))
+    expected = (
+        f"a registered model ({', '.join(MODELS)}), or the name of a Component class in "
+        "the Python file given by model.file"
+    )
+    name = r.text(t["name"], "model.name", expected)
+    file: Path | None = None
+    if "file" in t:
+        file = _model_file(r, t["file"])
+        expected = f"a Component class defined in {file}"
+    elif ":" in name:
         raise r.error(
-            "model.name", f"unknown model {name!r}{_did_you_mean(name, MODELS)}", expected
+            "model.name",
+            f"{name!r}: a case file does not import modules",
+            'a registered model, or model.file = "my_model.py" (a file next to the '
+            "case file) with model.name = the class in it (see docs/security.md)",
         )
     try:
-        info = describe_model(name)
-    except ImportError as exc:
-        raise r.error("model.name", f"cannot import the model {name!r}: {exc}", expected) from None
-    except AttributeError as exc:
-        raise r.error("model.name", f"{name!r}: {exc}", expected) from None
-    except TypeError as exc:
-        raise r.error("model.name", f"{name!r}: {exc}", expected) from None
+        info = describe_model(name, file)
+    except ModelLookupError as exc:
+        raise r.error(
+            "model.file" if "failed to load" in str(exc) else "model.name", str(exc), expected
+        ) from None
     free: tuple[str, ...] = ()
     if "free" in t:
         free = r.variables(t["free"], "model.free", info)
     return info, free
+
+
+def _model_file(r: _Reader, value: object) -> Path:
+    """``model.file``: a ``.py`` file given relative to the case file, inside its folder."""
+    expected = 'a Python file relative to the case file, such as "drive.py" or "models/drive.py"'
+    text = r.text(value, "model.file", expected)
+    rel = Path(text)
+    if rel.is_absolute() or ".." in rel.parts:
+        raise r.error(
+            "model.file", f"{text!r} is not a path inside the case file's folder", expected
+        )
+    base = r.path.resolve().parent
+    path = (base / rel).resolve()
+    if base not in path.parents:
+        raise r.error("model.file", f"{text!r} leads outside the case file's folder", expected)
+    if not path.is_file():
+        raise r.error("model.file", f"no such file: {path}", expected)
+    return path
 
 
 def _simulation(r: _Reader, data: object) -> SimulationSpec:
@@ -704,6 +821,16 @@ def _simulation(r: _Reader, data: object) -> SimulationSpec:
             "simulation.output_step",
             f"{step:g} s is longer than the interval ({t_end - t_start:g} s)",
             "a step shorter than the simulated interval",
+        )
+    points = (t_end - t_start) / step + 1.0
+    if points > MAX_OUTPUT_POINTS:
+        # Checked before anything is built or allocated: the grid's arrays alone would
+        # take 8 bytes per point and variable.
+        raise r.error(
+            "simulation.output_step",
+            f"{step:g} s gives {points:.3g} output points (over {MAX_OUTPUT_POINTS:,})",
+            f"a step of at least {(t_end - t_start) / (MAX_OUTPUT_POINTS - 1):.3g} s; limits "
+            "and extremes are found between output points, whatever the step",
         )
     rtol = r.number(t.get("rtol", 1e-6), "simulation.rtol", positive=True)
     atol = r.number(t.get("atol", 1e-8), "simulation.atol", positive=True)
@@ -753,6 +880,15 @@ def _variants(
     variants = []
     for name, body in t.items():
         key = _join("variants", name)
+        problem = name_problem(name)
+        if problem is not None:
+            # The name becomes the folder of the variant's files under --out.
+            raise r.error(
+                key,
+                f"the variant name {name!r} cannot name an output folder: {problem}",
+                "a name of letters, digits, '_', '-' and inner dots (at most 64), "
+                "such as table1 or design-2.5",
+            )
         b = r.table(body, key, None, what="a table of parameter values")
         params = dict(base)
         overrides = []
@@ -791,11 +927,45 @@ def _variants(
                 + (f" (variant {', '.join(missing)})" if len(missing) < len(variants) else ""),
                 "a value in [parameters] or in every variant",
             )
+    _check_domains(r, variants, model)
     return tuple(variants)
 
 
+def _check_domains(r: _Reader, variants: list[Variant], model: ModelInfo) -> None:
+    """Every variant's values inside the domains the model declares, checked before any
+    simulation; the error names the key the value came from (the variant's entry, or
+    [parameters] where the variant keeps the common value)."""
+    for v in variants:
+        for pname, value in v.parameters.items():
+            par = model.parameters[pname]
+            problem = domain_problem(
+                pname,
+                value,
+                par.domain,
+                unit=par.unit,
+                component=par.component,
+                description=par.description,
+            )
+            if not problem:
+                continue
+            if pname in v.overrides:
+                where = _join("variants", v.name)
+                raise r.error(
+                    _join(where, pname), f"{problem}. Change it in the case file's [{where}]"
+                )
+            also = f" (or override it in [{_join('variants', v.name)}], which uses it)"
+            raise r.error(
+                _join("parameters", pname),
+                f"{problem}. Change it in the case file's [parameters]"
+                + (also if len(variants) > 1 else ""),
+            )
+
+
 _SOURCES = ("points", "steps", "csv", "value")
-_SIGNAL_KEYS = (*_SOURCES, "initial", "unit", "filter", "label", "time_column", "value_column")
+_SIGNAL_KEYS = (
+    *_SOURCES,
+    *("initial", "unit", "filter", "label", "time_column", "value_column", "sampled"),
+)
 
 
 def _duty_cycle(r: _Reader, data: object, model: ModelInfo) -> tuple[DutyCycleSignal, ...]:
@@ -823,7 +993,7 @@ def _signal(r: _Reader, var: str, body: object, model: ModelInfo) -> DutyCycleSi
         return r.quantity(v, k, model_unit, number_unit=unit, what=f"a value of {var}")
 
     if source != "csv":
-        for extra in ("time_column", "value_column"):
+        for extra in ("time_column", "value_column", "sampled"):
             if extra in b:
                 raise r.error(_join(key, extra), "only used with csv", f"no {extra} without csv")
     if "initial" in b and source != "steps":
@@ -832,13 +1002,14 @@ def _signal(r: _Reader, var: str, body: object, model: ModelInfo) -> DutyCycleSi
     values: tuple[float, ...] = ()
     csv_path: Path | None = None
     column = ""
+    sampled = r.flag(b["sampled"], _join(key, "sampled")) if "sampled" in b else None
     if source == "value":
         values = (value(b["value"], _join(key, "value")),)
         source = "constant"
     elif source in ("points", "steps"):
         times, values = _pairs(r, b[source], _join(key, source), value, source)
     else:
-        csv_path, column, times, values = _csv(r, b, key, model_unit, unit)
+        csv_path, column, times, values = _csv(r, b, key, model_unit, unit, sampled)
     initial = value(b["initial"], _join(key, "initial")) if "initial" in b else 0.0
     flt = _filter(r, b["filter"], _join(key, "filter")) if "filter" in b else None
     label = r.text(b["label"], _join(key, "label")) if "label" in b else var
@@ -853,6 +1024,7 @@ def _signal(r: _Reader, var: str, body: object, model: ModelInfo) -> DutyCycleSi
         csv=csv_path,
         column=column,
         label=label,
+        sampled=sampled,
     )
 
 
@@ -881,9 +1053,9 @@ def _pairs(
 
 
 def _csv(
-    r: _Reader, b: dict[str, Any], key: str, model_unit: str, unit: str
+    r: _Reader, b: dict[str, Any], key: str, model_unit: str, unit: str, sampled: bool | None
 ) -> tuple[Path, str, tuple[float, ...], tuple[float, ...]]:
-    from backsim.library.signals import TableError
+    from backsim.library.signals import TableError, TableTooLarge
 
     ref = r.text(b["csv"], _join(key, "csv"), "a path to a CSV file, relative to the case file")
     path = (r.path.parent / ref).resolve()
@@ -893,14 +1065,26 @@ def _csv(
     time_column = r.text(b["time_column"], _join(key, "time_column"))
     value_column = r.text(b["value_column"], _join(key, "value_column"))
     try:
-        table = Table.from_csv(path, time_column, value_column, unit)
+        table = Table.from_csv(path, time_column, value_column, unit, sampled=sampled)
+    except TableTooLarge as exc:  # checked before the rows are parsed: nothing allocated
+        raise r.error(
+            _join(key, "csv"),
+            str(exc),
+            f"a table of at most {exc.limit:,} points (this machine's memory)",
+        ) from None
     except (TableError, ValueError) as exc:
         raise r.error(
             _join(key, "csv"), str(exc), "a CSV file with a header row naming both columns"
         ) from None
+    if len(table.times) < 2:
+        raise r.error(
+            _join(key, "csv"),
+            f"{path}: one data row (t = {table.times[0]:g} s); a truncated file?",
+            "a CSV file with at least two rows, or value = ... for a constant reference",
+        )
     # Table.from_csv gives SI base units; express them in the model's unit.
-    scale = 1.0 / float(_registry().Quantity(1.0, _unit(model_unit)).to_base_units().magnitude)
-    values = tuple(v * scale for v in table.values)
+    scale = 1.0 / to_si(1.0, model_unit)
+    values = table.values if scale == 1.0 else tuple([v * scale for v in table.values])
     return path, table.column, table.times, values
 
 

@@ -26,6 +26,7 @@ import casadi as ca
 import numpy as np
 
 from backsim import __version__
+from backsim.interrupts import Interrupted
 from backsim.library.signals import Constant, Expression
 from backsim.model.model import Model
 from backsim.simulate import Result, SimulationError, Simulator, build
@@ -187,6 +188,7 @@ class Study:
             "phases": {
                 p.name: {"start_s": p.start, "end_s": p.end, "label": p.label} for p in c.phases
             },
+            **c.presentation(),
             "build_s": self.build_s,
             "states": list(self.structure.get("states", [])),
             "variants": {r.name: r.summary() for r in self.runs},
@@ -243,6 +245,9 @@ def evaluate(case: Case, variants: Sequence[str] | None = None) -> Study:
             )
             failed.variant = variant.name  # type: ignore[attr-defined]
             raise failed from err
+        except Interrupted as err:  # its partial results are this variant's
+            err.variant = variant.name
+            raise
         runs.append(analyse(case, variant, result, build_s, aliases))
     return Study(case, tuple(runs), build_s, MappingProxyType(structure), aliases)
 

@@ -30,12 +30,21 @@ reported active.
 and of the variants (``NAME/timeseries.parquet``) to the output folder; the design
 bounds may also come from the case's ``[study.optimize]`` table (see
 :func:`settings_from_case`).
+
+Every simulated design is also appended to ``evaluations.jsonl`` in the output folder
+as soon as it is done (the journal). Interrupted (Ctrl-C, SIGTERM, even SIGKILL), the
+optimization keeps it; the same command run again into the same folder reads the
+designs of the same problem from it and does not simulate them again: the search is
+deterministic, so it replays to where it stopped in moments and goes on.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import difflib
+import hashlib
+import json
 import math
 import os
 import re
@@ -51,11 +60,13 @@ from typing import Any
 
 import numpy as np
 
-from backsim import __version__
+from backsim import __version__, interrupts
+from backsim.io import OutputFolder
 from backsim.simulate import SimulationError
 from backsim.studies.case import Case, Variant, _Reader, convert, load_case
 from backsim.studies.evaluate import VariantRun, analyse, build_simulator
 from backsim.studies.limits import TOLERANCE, Aliases, Bound
+from backsim.studies.outputs import write_csv, write_json, write_parquet, write_png
 
 __all__ = [
     "METHODS",
@@ -73,6 +84,9 @@ __all__ = [
     "register",
     "settings_from_case",
 ]
+
+#: The file whose presence says that an optimize folder is complete.
+OPTIMUM = "optimum.json"
 
 #: Derivative-free local methods of scipy.optimize.minimize that are offered.
 METHODS = ("cobyqa", "cobyla")
@@ -628,7 +642,9 @@ class _Task:
     """What a local search needs, picklable: the case file, the settings, the base
     parameters [SI], the names of the constraints in order (and those held without the
     margin) and the reference objective (that of the base variant: the objective is
-    divided by it)."""
+    divided by it); the journal that every new evaluation is appended to ("": none),
+    the identity of this problem in it, and the evaluations read from it (design key,
+    see :func:`_design_key` -> saved evaluation), which are not simulated again."""
 
     case_path: str
     settings: Settings
@@ -636,6 +652,136 @@ class _Task:
     names: tuple[str, ...]
     unmargined: frozenset[str]
     reference: float
+    journal: str = ""
+    identity: str = ""
+    memo: Mapping[tuple[str, ...], _Saved] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class _Saved:
+    """A simulated design as the journal keeps it: the evaluation, whether the
+    simulation ran (else it failed), and the notes (warnings) it gave."""
+
+    evaluation: Evaluation
+    ran: bool
+    notes: tuple[str, ...] = ()
+
+
+# -- the journal: evaluations kept as they finish, reused by a later run ---------------
+
+#: The journal's file in the output folder (JSON lines, one per simulated design).
+JOURNAL = "evaluations.jsonl"
+_JOURNAL_FORMAT = "backsim-evaluations/1"
+
+
+def _design_key(design: Mapping[str, float], names: Sequence[str]) -> tuple[str, ...]:
+    """The exact design values in the order of ``names`` (hex floats): the memo's key."""
+    return tuple(float(design[n]).hex() for n in names)
+
+
+def _identity(case: Case, settings: Settings, base: Mapping[str, float]) -> str:
+    """What decides the outcome of simulating a design, as a hash: the case file, the
+    other parameters, the objective and constraints, the build and step settings, and
+    backsim's version (not the bounds, starts or method: they only steer the search)."""
+    what = {
+        "format": _JOURNAL_FORMAT,
+        "backsim": __version__,
+        "case_sha256": hashlib.sha256(Path(case.path).read_bytes()).hexdigest(),
+        "base": {k: float(v).hex() for k, v in sorted(base.items())},
+        "design": [d.name for d in settings.design],
+        "objective": repr(settings.objective),
+        "constraints": [repr(c) for c in settings.constraints],
+        "jit": settings.jit,
+        "max_steps": settings.max_steps,
+        "time_limit": float(settings.time_limit).hex(),
+    }
+    return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:20]
+
+
+def _read_journal(path: Path, identity: str, names: Sequence[str]) -> dict[tuple[str, ...], _Saved]:
+    """The evaluations of problem ``identity`` in the journal at ``path`` (none if there
+    is no journal); lines of other problems, and a last line cut off by a kill, are
+    skipped."""
+    memo: dict[tuple[str, ...], _Saved] = {}
+    try:  # a damaged byte spoils its line only
+        lines = path.read_bytes().decode("utf-8", errors="replace").splitlines()
+    except FileNotFoundError:
+        return memo
+    for line in lines:
+        try:
+            d = json.loads(line)
+            if not isinstance(d, dict) or d.get("problem") != identity:
+                continue
+            design = {n: float(d["design"][n]) for n in names}
+            ev = Evaluation(
+                -1, -1, design, float(d["objective"]), float(d["energy_in"]),
+                {str(k): float(v) for k, v in d["constraints"].items()}, bool(d["feasible"]),
+                str(d["error"]), float(d["seconds"]),
+            )  # fmt: skip
+            saved = _Saved(ev, bool(d["ran"]), tuple(str(n) for n in d.get("notes", ())))
+        except (ValueError, KeyError, TypeError, AttributeError):
+            continue
+        memo[_design_key(design, names)] = saved
+    return memo
+
+
+def _append_journal(path: str, identity: str, saved: _Saved) -> None:
+    """Append one evaluation to the journal: one line in one write, so that processes
+    appending at once do not mix their lines, and a kill loses at most that line."""
+    ev = saved.evaluation
+    line = json.dumps(
+        {
+            "problem": identity,
+            "design": dict(ev.design),
+            "objective": ev.objective,
+            "energy_in": ev.energy_in,
+            "constraints": dict(ev.constraints),
+            "feasible": ev.feasible,
+            "error": ev.error,
+            "seconds": ev.seconds,
+            "ran": saved.ran,
+            "notes": list(saved.notes),
+        }
+    )  # floats as repr (exact); NaN as NaN, which json reads back
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o666)
+    try:
+        os.write(fd, (line + "\n").encode())
+    finally:
+        os.close(fd)
+
+
+def _end_line(path: Path) -> None:
+    """End the journal's last line if a kill cut it off, so that the next line appended
+    stands on its own."""
+    try:
+        with open(path, "rb+") as f:
+            if f.seek(0, os.SEEK_END) == 0:
+                return
+            f.seek(-1, os.SEEK_END)
+            if f.read(1) != b"\n":
+                f.write(b"\n")
+    except FileNotFoundError:
+        return
+
+
+def _journal_size(path: Path, identity: str, names: Sequence[str]) -> int:
+    """The number of designs of problem ``identity`` in the journal."""
+    with contextlib.suppress(OSError):
+        return len(_read_journal(path, identity, names))
+    return 0
+
+
+def _kept(case: Case, settings: Settings, journal: Path) -> str:
+    """What an interrupted optimization leaves in ``journal``, in words."""
+    base = case.variant(settings.variant) if settings.variant else case.baseline
+    identity = _identity(case, settings, base.parameters)
+    n = _journal_size(journal, identity, [d.name for d in settings.design])
+    if not n:
+        return "no simulation of the search had finished"
+    return (
+        f"{n} simulated designs are kept in {journal}; the same command run again reuses "
+        "them and goes on from there"
+    )
 
 
 @dataclass
@@ -660,26 +806,41 @@ class _Search:
             raise _Budget
         s = self.task.settings
         design = {d.name: d.to_value(v) for d, v in zip(s.design, key, strict=True)}
-        variant = _design_variant("design", self.task.base, design)
-        run, error, seconds, notes = simulate_design(self.built, variant)
-        self.notes.extend(n for n in notes if n not in self.notes)
+        # A design simulated before (an interrupted run of the same problem) is not
+        # simulated again: the search is deterministic, so it replays up to there.
+        saved = self.task.memo.get(_design_key(design, [d.name for d in s.design]))
+        if saved is None:
+            saved = self._simulate(design)
+        ev = replace(saved.evaluation, start=self.start)
+        self.notes.extend(n for n in saved.notes if n not in self.notes)
         n = len(self.task.names)
-        if run is None:
-            ev = Evaluation(-1, self.start, design, math.nan, math.nan, {}, False, error, seconds)
+        if not saved.ran:
             out = (self.nearest(key), np.full(n, PENALTY_CONSTRAINT))
         else:
-            objective, values, feasible = measure(run, s)
-            ev = Evaluation(
-                -1, self.start, design, objective, run.total.energy_in, values, feasible, "",
-                seconds,
-            )  # fmt: skip
             margin = [0.0 if k in self.task.unmargined else s.margin for k in self.task.names]
-            g = np.array([values.get(k, PENALTY_CONSTRAINT) for k in self.task.names])
-            out = (objective / self.task.reference, g + np.array(margin))
+            g = np.array([ev.constraints.get(k, PENALTY_CONSTRAINT) for k in self.task.names])
+            out = (ev.objective / self.task.reference, g + np.array(margin))
             self.ran.append((np.array(key), out[0]))
         self.log.append(ev)
         self.cache[key] = out
         return out
+
+    def _simulate(self, design: Mapping[str, float]) -> _Saved:
+        """Simulate ``design`` and append it to the journal."""
+        variant = _design_variant("design", self.task.base, design)
+        run, error, seconds, notes = simulate_design(self.built, variant)
+        if run is None:
+            ev = Evaluation(-1, self.start, design, math.nan, math.nan, {}, False, error, seconds)
+        else:
+            objective, values, feasible = measure(run, self.task.settings)
+            ev = Evaluation(
+                -1, self.start, design, objective, run.total.energy_in, values, feasible, "",
+                seconds,
+            )  # fmt: skip
+        saved = _Saved(ev, run is not None, notes)
+        if self.task.journal:
+            _append_journal(self.task.journal, self.task.identity, saved)
+        return saved
 
     def nearest(self, z: Sequence[float]) -> float:
         """The normalized objective of the design nearest to ``z`` that ran."""
@@ -733,7 +894,8 @@ class Optimum:
     """The outcome of :func:`optimize`.
 
     ``best``: the best feasible evaluation (else the least infeasible one; then
-    ``feasible`` is False); ``run``: its simulation analysed like a variant;
+    ``feasible`` is False); ``run``: its simulation analysed like a variant (None when
+    no design of the search simulated: then ``best.error`` says why);
     ``active``: the constraints and design bounds active at it; ``variants``: the
     case's variants simulated for comparison (name -> run, None if the run failed, see
     ``variant_errors``) with their figures (``variant_figures``); ``evaluations``: every
@@ -745,7 +907,7 @@ class Optimum:
     settings: Settings
     base: Variant
     best: Evaluation
-    run: VariantRun
+    run: VariantRun | None
     active: tuple[str, ...]
     evaluations: tuple[Evaluation, ...]
     starts: tuple[StartReport, ...]
@@ -802,10 +964,14 @@ class Optimum:
         """Plain data for ``optimum.json`` (SI units; names carry the unit)."""
         s = self.settings
         run = self.run
+        parameters = (
+            dict(run.variant.parameters) if run else {**self.base.parameters, **self.design}
+        )
         return {
             "backsim_version": __version__,
             "case": str(self.case.path),
             "title": self.case.title,
+            **self.case.presentation(),
             "base_variant": self.base.name,
             "objective": {"figure": s.objective.text, "unit": s.objective.unit},
             "objective_value": self.best.objective,
@@ -817,9 +983,10 @@ class Optimum:
             },
             "bounds": {d.name: [d.lower, d.upper] for d in s.design},
             "feasible": self.feasible,
-            "energy_in_J": run.total.energy_in,
-            "phases": {name: b.to_dict() for name, b in run.phases.items()},
-            "violations": [v.to_dict() for v in run.violations],
+            "energy_in_J": run.total.energy_in if run else None,
+            "phases": {name: b.to_dict() for name, b in run.phases.items()} if run else {},
+            "violations": [v.to_dict() for v in run.violations] if run else [],
+            "error": "" if run else self.best.error,
             "constraints": {
                 name: {"value": g, "active": name in self.active}
                 for name, g in self.best.constraints.items()
@@ -844,8 +1011,8 @@ class Optimum:
             "variant_summaries": {
                 name: r.summary() for name, r in self.variants.items() if r is not None
             },
-            "parameters": dict(run.variant.parameters),
-            "summary": run.summary(),
+            "parameters": parameters,
+            "summary": run.summary() if run else None,
             "build_s": self.build_s,
             "seconds": self.seconds,
             "notes": list(self.notes),
@@ -947,12 +1114,18 @@ def optimize(
     *,
     workers: int = 1,
     progress: Callable[[str], None] | None = None,
+    journal: str | Path | None = None,
 ) -> Optimum:
     """Minimize ``settings.objective`` over ``settings.design`` subject to the case's
     limits and ``settings.constraints`` (see the module docstring).
 
     ``workers``: processes running the local searches (each builds the model once; the
     result does not depend on it); ``progress`` gets a line per finished start.
+    ``journal``: a file (JSON lines) that every simulated design is appended to as it
+    finishes; designs of the same problem found there (a run that was interrupted or
+    killed) are not simulated again, so the same search replays up to where it stopped
+    and goes on. Ctrl-C or SIGTERM (:class:`backsim.interrupts.Interrupted`) stop the
+    workers at once.
     """
     tic = _time.perf_counter()
     say = progress or (lambda _text: None)
@@ -996,7 +1169,16 @@ def optimize(
     names = [_bound_name(b) for b in ran[0].bounds if b.variable in ran[0].result]
     names += [c.text for c in settings.constraints]
     fixed = _fixed_constraints(ran, _prescribed(built), settings.design)
-    task = _Task(str(case.path), settings, dict(base.parameters), tuple(names), fixed, reference)
+    identity = _identity(case, settings, base.parameters)
+    memo: dict[tuple[str, ...], _Saved] = {}
+    if journal is not None:
+        Path(journal).parent.mkdir(parents=True, exist_ok=True)
+        memo = _read_journal(Path(journal), identity, [d.name for d in settings.design])
+        _end_line(Path(journal))
+    task = _Task(
+        str(case.path), settings, dict(base.parameters), tuple(names), fixed, reference,
+        "" if journal is None else str(Path(journal).resolve()), identity, memo,
+    )  # fmt: skip
 
     d = len(settings.design)
     z_starts = _latin_hypercube(settings.starts, d, settings.seed)
@@ -1021,15 +1203,23 @@ def optimize(
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        with ProcessPoolExecutor(
+        pool = ProcessPoolExecutor(
             max_workers=min(workers, len(jobs)),
             mp_context=multiprocessing.get_context("spawn"),
             initializer=_init_worker,
-            initargs=(str(case.path), settings),
-        ) as pool:
-            futures = {pool.submit(_local_search, task, i, tuple(z), b): i for i, z, b in jobs}
+            initargs=(str(case.path), settings, os.getpid()),
+        )
+        try:
+            with interrupts.starting_workers():  # the pool starts its workers as tasks come
+                futures = {pool.submit(_local_search, task, i, tuple(z), b): i for i, z, b in jobs}
             for f in as_completed(futures):
                 finished(futures[f], f.result())
+        except BaseException:
+            # Ctrl-C, SIGTERM, a failed search: the other searches are not waited for
+            # (what they simulated is in the journal).
+            interrupts.stop_pool(pool)
+            raise
+        pool.shutdown()
 
     log: list[Evaluation] = []
     reports = []
@@ -1052,19 +1242,23 @@ def optimize(
     if not log:
         raise SimulationError("the optimization made no simulation (max_evals is 0)")
     best = _select(log)
-    run, error, _, _ = simulate_design(
-        built, _design_variant("optimum", base.parameters, best.design)
-    )
-    if run is None:  # the runs are deterministic: only past a time limit
-        raise SimulationError(f"the optimum does not simulate again: {error}")
-    run = replace(run, variant=replace(run.variant, label="optimum"))
+    run = None
+    if not best.error:  # else no design simulated: the files say so, exit code 1
+        run, error, _, _ = simulate_design(
+            built, _design_variant("optimum", base.parameters, best.design)
+        )
+        if run is None:  # the runs are deterministic: only past a time limit
+            raise SimulationError(f"the optimum does not simulate again: {error}")
+        run = replace(run, variant=replace(run.variant, label="optimum"))
+    else:
+        notes.append(f"none of the {len(log)} designs simulated; the first failure: {best.error}")
     return Optimum(
         case=case,
         settings=settings,
         base=base,
         best=best,
         run=run,
-        active=_active(settings, best, fixed),
+        active=_active(settings, best, fixed) if run is not None else (),
         evaluations=tuple(log),
         starts=tuple(reports),
         variants=MappingProxyType(variants),
@@ -1077,12 +1271,11 @@ def optimize(
     )
 
 
-def _init_worker(case_path: str, settings: Settings) -> None:
-    """Initializer of a worker process: build the simulator once, right away; Ctrl-C is
-    the parent's to handle."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def _init_worker(case_path: str, settings: Settings, parent: int) -> None:
+    """Initializer of a worker process: end with the ``parent`` process (pid), however
+    that ends; build the simulator once, right away. Ctrl-C (which a terminal sends to
+    every process of the command) is the parent's to handle: it stops the pool."""
+    interrupts.become_worker(parent)
     _built(case_path, settings)
 
 
@@ -1103,7 +1296,11 @@ def register(subparsers: Any) -> None:
         "(DIR/NAME/timeseries.parquet) and, with --pareto, DIR/pareto.json and "
         "DIR/pareto.png. The design may also come from a [study.optimize] table of the "
         "case file; options given here replace its entries. Exit code 1 if no feasible "
-        "design was found (the files are written all the same).",
+        "design was found (the files are written all the same). Every simulated design "
+        "is appended to DIR/evaluations.jsonl as soon as it is done; Ctrl-C or SIGTERM "
+        "stops the optimization at once (exit code 130 or 143) and keeps that file, and "
+        "the same command run again into DIR reuses the designs found there (none is "
+        "simulated twice): the search replays to where it stopped and goes on.",
     )
     p.add_argument("case", type=Path, metavar="CASE", help="the case file (TOML)")
     p.add_argument(
@@ -1220,6 +1417,11 @@ def _pareto_option(case: Case, settings: Settings, text: str) -> tuple[str, bool
 
 
 def _command(args: argparse.Namespace) -> int:
+    with OutputFolder(args.out, marker=OPTIMUM) as folder:
+        return _optimize_into(folder, args)
+
+
+def _optimize_into(folder: OutputFolder, args: argparse.Namespace) -> int:
     case = load_case(args.case)
     settings = settings_from_args(case, args)
     pareto = _pareto_option(case, settings, args.pareto) if args.pareto else None
@@ -1229,12 +1431,17 @@ def _command(args: argparse.Namespace) -> int:
             print(f"backsim: {text}", file=sys.stderr, flush=True)
 
     workers = args.workers if args.workers is not None else _cores()
-    opt = optimize(case, settings, workers=workers, progress=progress)
+    journal = folder.final(JOURNAL)  # written as the search goes, not staged
+    try:
+        opt = optimize(case, settings, workers=workers, progress=progress, journal=journal)
+    except KeyboardInterrupt as err:  # Ctrl-C, SIGTERM: say what is kept
+        raise interrupts.as_interrupted(err, _kept(case, settings, journal)) from None
     for text in opt.notes:
         print(f"backsim: note: {text}", file=sys.stderr)
     out = sys.stdout
     print_optimum(opt, out)
-    written = write_outputs(opt, args.out, pareto=pareto)
+    written = write_outputs(opt, folder, pareto=pareto)
+    folder.commit()
     print(f"\nwrote {len(written)} files to {args.out}:", file=out)
     for path in written:
         print(f"  {path}", file=out)
@@ -1320,7 +1527,7 @@ def print_optimum(opt: Optimum, out: Any) -> None:
         [
             f"energy in [{unit}]",
             "",
-            f"{opt.run.total.energy_in:.1f}",
+            f"{opt.run.total.energy_in:.1f}" if opt.run else "-",
             "",
             *(
                 "-" if comp[n]["energy_in_J"] is None else f"{comp[n]['energy_in_J']:.1f}"
@@ -1342,7 +1549,7 @@ def print_optimum(opt: Optimum, out: Any) -> None:
         [
             "violations",
             "",
-            str(len(opt.run.violations)),
+            str(len(opt.run.violations)) if opt.run else "-",
             "",
             *("-" if comp[n]["energy_in_J"] is None else str(comp[n]["violations"]) for n in names),
         ]
@@ -1371,8 +1578,10 @@ def print_optimum(opt: Optimum, out: Any) -> None:
     )
     print("\n" + _table(rows, "lrrr" + "r" * len(names)), file=out)
     status = "feasible: every limit holds" if opt.feasible else "NOT feasible"
+    if opt.run is None:
+        status = "none: no design within the bounds simulates"
     print(f"\noptimum: {status}", file=out)
-    if opt.run.violations:
+    if opt.run is not None and opt.run.violations:
         for v in opt.run.violations:
             print(
                 f"  violation: {v.bound.describe()} from {v.t_start:.4f} s to {v.t_end:.4f} s, "
@@ -1395,24 +1604,22 @@ def _pct(value: float | None) -> str:
 
 
 def write_outputs(
-    opt: Optimum, root: Path, *, pareto: tuple[str, bool] | None = None
+    opt: Optimum, folder: OutputFolder, *, pareto: tuple[str, bool] | None = None
 ) -> list[Path]:
     """Write ``optimum.json``, ``evaluations.csv``, the time series of the optimum and
     of the variants (``NAME/timeseries.parquet`` and ``.csv``) and, with ``pareto``
     (design parameter, maximize it?), ``pareto.json`` and ``pareto.png``."""
     import pandas as pd
 
-    from backsim.cli import _write_csv, _write_json, _write_parquet, _write_png, atomic_write
-
     written: list[Path] = []
-    runs = [opt.run, *(r for r in opt.variants.values() if r is not None)]
+    runs = [r for r in (opt.run, *opt.variants.values()) if r is not None]
     for run in runs:
-        written.append(_write_parquet(run, root / run.name / "timeseries.parquet"))
-        written.append(_write_csv(run, root / run.name / "timeseries.csv"))
+        written.append(write_parquet(run, folder, f"{run.name}/timeseries.parquet"))
+        written.append(write_csv(run.result, folder, f"{run.name}/timeseries.csv"))
     frame = pd.DataFrame([e.row() for e in opt.evaluations])
     written.append(
-        atomic_write(
-            root / "evaluations.csv",
+        folder.write(
+            "evaluations.csv",
             lambda tmp: frame.to_csv(tmp, index=False, float_format="%.10g"),
         )
     )
@@ -1434,14 +1641,14 @@ def write_outputs(
             units={name: d.unit, obj.text: obj.unit},
             source="evaluations of backsim optimize (feasible ones)",
         )
-        written.append(front.write(root / "pareto.json"))
+        written.append(write_json(front.to_dict(), folder, "pareto.json"))
         fig = pareto_figure(
             front,
             x_scale=d.shown(1.0) if d.display_unit != d.unit else 1.0,
             x_unit=d.display_unit,
             title=f"{opt.case.title}: {obj.text} against {name}",
         )
-        written.append(_write_png(fig, root / "pareto.png"))
+        written.append(write_png(fig, folder, "pareto.png"))
         data["pareto"] = {"file": "pareto.json", "x": name, "front": len(front.front)}
-    written.append(_write_json(data, root / "optimum.json"))
+    written.append(write_json(data, folder, OPTIMUM))
     return written

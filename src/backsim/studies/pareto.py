@@ -90,7 +90,7 @@ class ParetoFront:
 
     def write(self, path: Path) -> Path:
         """Write :meth:`to_dict` as JSON, atomically."""
-        from backsim.cli import atomic_write
+        from backsim.io import atomic_write
 
         text = json.dumps(self.to_dict(), indent=2) + "\n"
         return atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))

@@ -16,8 +16,10 @@ what the folder holds, whichever command wrote it:
 - ``pareto.json``: the Pareto front;
 - the violations of every run as a table.
 
-Values are shown in SI units, or in the case's display units (bar, %, kN) when the case
-file named in the folder's JSON is still where it was. Only SVG plots are used (no
+Values are shown in SI units, or in the case's display units (bar, %, kN) recorded in
+the folder's JSON. The page is built from the folder's data alone: the case file it names
+is never read (nor its model imported), so a folder received from someone else cannot
+run code. Only SVG plots are used (no
 WebGL), so the page renders in any browser, headless ones included.
 """
 
@@ -94,16 +96,56 @@ class FolderContents:
 # -- reading ---------------------------------------------------------------------------
 
 
+class FolderError(ValueError):
+    """A file of the output folder that is not what backsim writes (truncated JSON, a
+    corrupt Parquet file, values of the wrong type). ``path`` is the file."""
+
+    def __init__(self, path: Path, problem: str) -> None:
+        self.path = path
+        self.problem = problem
+        super().__init__(
+            f"{path}: {problem}; it is not a file as backsim writes it: run the command "
+            "that wrote the folder again, or remove the file"
+        )
+
+
+#: The largest JSON file read (summaries are kilobytes; a guard against wrong files).
+MAX_JSON_BYTES = 64 * 1024 * 1024
+
+
 def _json(path: Path) -> dict[str, Any] | None:
+    """The JSON object in ``path`` (None if there is no such file); data only."""
     if not path.is_file():
         return None
-    return json.loads(path.read_text(encoding="utf-8"))
+    if path.stat().st_size > MAX_JSON_BYTES:
+        raise FolderError(path, f"larger than {MAX_JSON_BYTES // 2**20} MiB")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise FolderError(path, "not UTF-8 text") from None
+    except json.JSONDecodeError as err:
+        raise FolderError(path, f"not valid JSON ({err.msg} at line {err.lineno})") from None
+    except RecursionError:
+        raise FolderError(path, "nested too deeply") from None
+    if not isinstance(data, dict):
+        raise FolderError(path, f"holds a JSON {type(data).__name__}, not an object")
+    return data
+
+
+def _parquet(path: Path) -> Any:
+    """The Parquet table in ``path``, or a FolderError naming it."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.read_table(path)
+    except (pa.ArrowException, OSError, ValueError) as err:
+        raise FolderError(path, f"not a readable Parquet file ({err})") from None
 
 
 def _read_series(path: Path, run: str) -> SeriesData:
-    import pyarrow.parquet as pq
 
-    table = pq.read_table(path)
+    table = _parquet(path)
     units: dict[str, str] = {}
     for f in table.schema:
         if f.metadata and b"unit" in f.metadata:
@@ -115,28 +157,52 @@ def _read_series(path: Path, run: str) -> SeriesData:
     return SeriesData(run, time, columns, units)
 
 
-def _case_info(case_path: str) -> tuple[Any, dict[str, str], tuple[Any, ...], str]:
-    """The case, its display units and limits if its file can still be read, else
-    none (and why not)."""
-    if not case_path or not Path(case_path).is_file():
-        return None, {}, (), ""
-    try:
-        from backsim.studies.case import load_case
+@dataclass(frozen=True)
+class ShownLimit:
+    """A limit of the case as the JSON records it: bounds in the model's unit of
+    ``variable`` or names of parameters (resolved per run)."""
 
-        case = load_case(case_path)
-    except Exception as err:  # the page must not depend on the case file
-        text = " ".join(str(err).split())
-        return None, {}, (), f"display units of {case_path} not used: {text}"
-    return case, dict(case.report.display_units), tuple(case.limits), ""
+    variable: str
+    lower: float | str | None
+    upper: float | str | None
+    label: str = ""
+
+
+def _presentation(data: Mapping[str, Any], path: Path) -> tuple[dict[str, str], tuple[Any, ...]]:
+    """Display units and limits recorded in a JSON file of the folder (the case file
+    itself is never read: a folder is data)."""
+    units = data.get("display_units", {})
+    limits = data.get("limits", [])
+    if not isinstance(units, dict) or not all(
+        isinstance(k, str) and isinstance(v, str) for k, v in units.items()
+    ):
+        raise FolderError(path, "'display_units' is not a table of unit names")
+    if not isinstance(limits, list):
+        raise FolderError(path, "'limits' is not a list")
+    out = []
+    for item in limits:
+        ok = isinstance(item, dict) and isinstance(item.get("variable"), str)
+        bounds = (item.get("lower"), item.get("upper")) if ok else ()
+        if not ok or not all(
+            b is None
+            or isinstance(b, str)
+            or (isinstance(b, (int, float)) and not isinstance(b, bool))
+            for b in bounds
+        ):
+            raise FolderError(path, f"an entry of 'limits' is not a limit: {str(item)[:80]}")
+        out.append(
+            ShownLimit(
+                item["variable"], item.get("lower"), item.get("upper"), str(item.get("label", ""))
+            )
+        )
+    return dict(units), tuple(out)
 
 
 def _read_sweep(folder: Path) -> tuple[Any, dict[str, Any] | None]:
     manifest = _json(folder / "sweep.json")
     table = None
     if (folder / "sweep.parquet").is_file():
-        import pandas as pd
-
-        table = pd.read_parquet(folder / "sweep.parquet")
+        table = _parquet(folder / "sweep.parquet").to_pandas()
     elif manifest is not None:
         try:
             from backsim.studies.sweep import load_table
@@ -166,8 +232,10 @@ def read_folder(folder: str | Path) -> FolderContents:
         title, case = summary.get("title", title), summary.get("case", case)
         baseline = summary.get("comparison", {}).get("baseline", "")
     if optimum is not None:
-        opt_summary = dict(optimum.get("summary", {}), label="optimum")
-        runs = {"optimum": opt_summary, **optimum.get("variant_summaries", {}), **runs}
+        best = {}  # no optimum run when no design of the search simulated
+        if optimum.get("summary"):
+            best = {"optimum": dict(optimum["summary"], label="optimum")}
+        runs = {**best, **optimum.get("variant_summaries", {}), **runs}
         if not phases:
             phases = {
                 name: {"start_s": b.get("start_s"), "end_s": b.get("end_s"), "label": name}
@@ -177,6 +245,15 @@ def read_folder(folder: str | Path) -> FolderContents:
         baseline = baseline or optimum.get("base_variant", "")
     if manifest is not None:
         case = case or manifest.get("case", "")
+    units: dict[str, str] = {}
+    limits: tuple[Any, ...] = ()
+    for name, data in (
+        ("summary.json", summary),
+        ("optimum.json", optimum),
+        ("sweep.json", manifest),
+    ):
+        if data is not None and not limits and not units:
+            units, limits = _presentation(data, folder / name)
     series = []
     for sub in sorted(p for p in folder.iterdir() if p.is_dir()):
         ts = sub / "timeseries.parquet"
@@ -189,13 +266,8 @@ def read_folder(folder: str | Path) -> FolderContents:
             f"{folder}: no summary.json, optimum.json, sweep.parquet, pareto.json or "
             "NAME/timeseries.parquet: not an output folder of backsim"
         )
-    loaded, units, limits, note = _case_info(case)
-    if loaded is not None:
-        if summary is None and optimum is None:
-            title = loaded.title
-        for p in loaded.phases:  # the labels of the phases, where the JSON has none
-            if p.name in phases and phases[p.name].get("label") in (None, p.name):
-                phases[p.name] = {**phases[p.name], "label": p.label or p.name}
+    if summary is None and optimum is None and manifest is not None:
+        title = str(manifest.get("title", title))
     return FolderContents(
         folder=folder,
         title=title,
@@ -210,7 +282,6 @@ def read_folder(folder: str | Path) -> FolderContents:
         pareto=pareto,
         display_units=units,
         limits=limits,
-        notes=(note,) if note else (),
     )
 
 
@@ -322,7 +393,7 @@ def _sweep_columns(c: FolderContents) -> tuple[list[str], str | None]:
             if name in t.columns:
                 params.append(name)
     if not params:
-        skip = {"variant_id", "index", "ok", "feasible", "violations", "error"}
+        skip = {"variant_id", "index", "ok", "refused", "feasible", "violations", "error"}
         params = [
             col
             for col in t.columns
@@ -369,9 +440,12 @@ def _sweep_figures(c: FolderContents) -> list[Any]:
             )
         fig.update_xaxes(title_text=p, row=1, col=j + 1)
     fig.update_yaxes(title_text="energy in [J]", row=1, col=1)
-    failed = int((~ok).sum())
+    # A refused variant (a parameter outside its domain) was not run: not a failure.
+    refused = t["refused"].eq(True) if "refused" in t.columns else np.zeros(len(t), dtype=bool)
+    failed, n_refused = int((~ok & ~refused).sum()), int(refused.sum())
     title = f"Sweep: energy drawn against each parameter ({len(t)} variants"
-    title += f", {failed} failed)" if failed else ")"
+    title += f", {failed} failed" if failed else ""
+    title += f", {n_refused} refused)" if n_refused else ")"
     fig.update_layout(**_layout(title))
     figs.append(fig)
 
@@ -985,7 +1059,7 @@ def build_report(contents: FolderContents) -> str:
 
 def write_report(folder: str | Path) -> Path:
     """Build the page for ``folder`` and write ``folder/report.html`` atomically."""
-    from backsim.cli import atomic_write
+    from backsim.io import atomic_write
 
     folder = Path(folder)
     text = build_report(read_folder(folder))
@@ -1021,6 +1095,23 @@ def _command(args: argparse.Namespace) -> int:
             "DIR",
             str(err).split(": ", 1)[-1],
             "an output folder of backsim run, compare, sweep or optimize",
+        ) from None
+    except FolderError as err:
+        raise CaseError(
+            err.path,
+            "",
+            err.problem,
+            "a file as backsim writes it: run the "
+            "command that wrote the folder again, or remove the file",
+        ) from None
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as err:
+        # Valid JSON of another shape (edited by hand, or not written by backsim).
+        raise CaseError(
+            args.folder,
+            "DIR",
+            f"its JSON files do not have the shape backsim writes ({type(err).__name__}: "
+            f"{' '.join(str(err).split())[:200]})",
+            "an output folder written by backsim run, compare, sweep or optimize",
         ) from None
     print(path)
     if args.open:

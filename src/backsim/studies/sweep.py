@@ -12,24 +12,27 @@ Random designs use a fixed ``seed``: the same arguments give the same variants. 
 variant has a stable id, its index and a hash of its values (``000042-3fa9c1d2e7``).
 
 Results form ONE table (pandas, one row per variant): the varied parameters [model
-units], ``ok``/``feasible``/``error``, energies in total and per phase, losses by kind,
-peaks, the number of violations and the worst excess per bound, ``simulate_s``.
+units], ``ok``/``refused``/``feasible``/``error``, energies in total and per phase,
+losses by kind, peaks, the number of violations and the worst excess per bound,
+``simulate_s``. A ``refused`` variant was not run: a parameter is outside its domain (a
+mass that is not > 0); it is not counted as failed.
 Files in the output folder ``DIR``:
 
-- ``DIR/sweep.json``: the manifest (the design, the case file's hash, progress);
+- ``DIR/sweep.json``: the manifest (the design, the case file's hash, progress, the
+  status: ``running``, ``complete`` or ``interrupted``);
 - ``DIR/sweep.parts/part-*.parquet``: one part per finished chunk of variants, written
-  atomically as it arrives, so an interrupted sweep (Ctrl-C, a killed worker, a crash)
-  keeps every finished variant; run again with the same arguments, it resumes with the
-  variants not yet done (none runs twice);
+  atomically as it arrives, so an interrupted sweep (Ctrl-C, SIGTERM, a killed worker,
+  a crash) keeps every finished variant; run again with the same arguments, it resumes
+  with the variants not yet done (none runs twice);
 - ``DIR/sweep.parquet``: the whole table, written when the sweep is complete;
 - ``DIR/sweep.log``: what the solvers (SUNDIALS) write on stderr, kept off the terminal;
 - ``DIR/sweep.lock``: held while a sweep runs there (a second one is refused).
 
 Parallel runs: ``workers=N`` processes (each builds the simulator once, in its
-initializer) or a Dask distributed scheduler (``scheduler="tcp://..."``; the workers
-must import ``backsim`` and read the case file at the same path). A variant whose
-simulation fails, or runs past the time limit, is a row with its error; the sweep goes
-on.
+initializer; they end with the sweep's process, even one killed with SIGKILL) or a
+Dask distributed scheduler (``scheduler="tcp://..."``; the workers must import
+``backsim`` and read the case file at the same path). A variant whose simulation
+fails, or runs past the time limit, is a row with its error; the sweep goes on.
 
 A case file may hold the study itself::
 
@@ -75,10 +78,12 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from backsim import __version__
+from backsim import __version__, interrupts
 from backsim.compiler.errors import BuildError
-from backsim.simulate.errors import SimulationError
+from backsim.io import OutputFolderError
+from backsim.simulate.errors import ParameterDomainError, SimulationError
 from backsim.studies.case import Case, CaseError, ModelParameter, convert, load_case, same_dimension
+from backsim.units import parse_quantity, registry
 
 __all__ = [
     "METHODS",
@@ -113,7 +118,8 @@ _FORMAT = "backsim-sweep/1"
 MAX_VARIANTS = 1_000_000
 #: Columns every row has, in this order, before the varied parameters.
 _HEAD = ("variant_id", "index")
-_STATUS = ("ok", "feasible", "violations", "error")
+#: ``refused``: not run, a parameter is outside its domain (not a failure; ``ok`` is False).
+_STATUS = ("ok", "refused", "feasible", "violations", "error")
 
 
 class VariantTimeout(BaseException):
@@ -324,7 +330,6 @@ def _range(
     return Range(name, lo, hi, n, par.unit)
 
 
-_QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 _HERTZ = re.compile(r"(?<![A-Za-z])(Hz|hertz)(?![A-Za-z])")
 
 
@@ -335,22 +340,14 @@ def _quantity(value: object, par: ModelParameter) -> float:
         raise ValueError(f"got {value!r}")
     if isinstance(value, (int, float)):
         number, unit = float(value), ""
+        if not math.isfinite(number):
+            raise ValueError(f"{value!r} is not finite")
     else:
-        m = _QUANTITY.match(str(value))
-        if m is None:
-            raise ValueError(f"{value!r} is not a number with a unit")
-        number, unit = float(m.group(1)), m.group(2)
-        if unit.startswith("/"):  # "1200/s"
-            unit = "1" + unit
-    if not math.isfinite(number):
-        raise ValueError(f"{value!r} is not finite")
+        number, parsed = parse_quantity(str(value))  # a UnitError is a ValueError
+        unit = "" if parsed == registry().dimensionless else str(parsed)
     if not unit:
         return number
-    try:
-        same = same_dimension(unit, par.unit)
-    except Exception as exc:  # pint raises several error types for bad unit strings
-        raise ValueError(f"{unit!r} is not a unit ({exc})") from None
-    if not same:
+    if not same_dimension(unit, par.unit):
         raise ValueError(f"{value!r} does not have the dimension of {par.unit}")
     if bool(_HERTZ.search(unit)) != bool(_HERTZ.search(par.unit)) and (
         "rad" in unit or "rad" in par.unit
@@ -549,12 +546,14 @@ def _build(task: Task) -> _WorkerState:
         return _WorkerState(None, None, None, 0.0, (), error=f"{type(err).__name__}: {err}")
 
 
-def _init_worker(task: Task) -> None:
+def _init_worker(task: Task, parent: int) -> None:
     """Initializer of a pool's worker process: build the simulator once, right away.
-    Ctrl-C is the parent's to handle: it stops the pool, the workers finish their chunk.
-    The solvers' messages (SUNDIALS writes to the C stderr) go to ``task.log``."""
+    The worker ends with its ``parent`` process (pid), however that ends. Ctrl-C (which
+    a terminal sends to every process of the command) is the parent's to handle: it
+    stops the pool. The solvers' messages (SUNDIALS writes to the C stderr) go to
+    ``task.log``."""
     global _REDIRECTED
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    interrupts.become_worker(parent)
     if task.log:
         fd = os.open(task.log, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
         os.dup2(fd, 2)
@@ -649,7 +648,8 @@ def run_chunk(task: Task, chunk: Sequence[SweepVariant]) -> ChunkOutcome:
 def _evaluate(
     state: _WorkerState, task: Task, sv: SweepVariant, units: dict[str, str]
 ) -> dict[str, Any]:
-    """One variant's row: backward simulation and analysis; a failure is a row too."""
+    """One variant's row: backward simulation and analysis; a failure is a row too, and
+    so is a variant refused before it runs (a parameter outside its domain)."""
     from backsim.studies.case import Variant
     from backsim.studies.evaluate import analyse
 
@@ -661,6 +661,21 @@ def _evaluate(
     for name in sv.values:
         units[name] = case.model.parameters[name].unit
     tic = time.perf_counter()
+    try:
+        state.sim.check_parameter_domains(params)
+    except ParameterDomainError as err:
+        # Nonsense physics (m <= 0) is the design's fault, not the solver's: not run.
+        row.update(
+            ok=False,
+            refused=True,
+            feasible=False,
+            violations=None,
+            error=" ".join(str(err).split()),
+            failed_at_s=float("nan"),
+            simulate_s=time.perf_counter() - tic,
+            worker=_worker_name(),
+        )
+        return row
     limit = _Limit(None)
     try:
         with _time_limit(task.timeout_s) as limit:
@@ -676,6 +691,7 @@ def _evaluate(
             text = kind + " ".join(str(err).split())
         row.update(
             ok=False,
+            refused=False,
             feasible=False,
             violations=None,
             error=text,
@@ -686,6 +702,7 @@ def _evaluate(
         return row
     row.update(
         ok=True,
+        refused=False,
         feasible=not run.violations,
         violations=len(run.violations),
         error="",
@@ -775,13 +792,16 @@ class _Processes(_Backend):
             max_workers=n,
             mp_context=multiprocessing.get_context("spawn"),
             initializer=_init_worker,
-            initargs=(task,),
+            initargs=(task, os.getpid()),
         )
 
     def results(
         self, task: Task, chunks: Sequence[Sequence[SweepVariant]]
     ) -> Iterator[ChunkOutcome]:
-        pending: set[Future[ChunkOutcome]] = {self.pool.submit(run_chunk, task, c) for c in chunks}
+        with interrupts.starting_workers():  # the pool starts its workers as tasks come
+            pending: set[Future[ChunkOutcome]] = {
+                self.pool.submit(run_chunk, task, c) for c in chunks
+            }
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
@@ -793,10 +813,10 @@ class _Processes(_Backend):
                 yield outcome
 
     def close(self, abort: bool = False) -> None:
-        if abort:  # Ctrl-C, an error: the running chunks are not waited for
-            for proc in list(getattr(self.pool, "_processes", {}).values()):
-                proc.terminate()
-        self.pool.shutdown(wait=True, cancel_futures=True)
+        if abort:  # Ctrl-C, SIGTERM, an error: the running chunks are not waited for
+            interrupts.stop_pool(self.pool)
+        else:
+            self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 class _Dask(_Backend):
@@ -943,7 +963,13 @@ class SweepOutcome:
 
     @property
     def failed(self) -> int:
-        return int((~self.table["ok"]).sum())
+        """Variants whose simulation failed (not the refused ones)."""
+        return _failed(self.table)
+
+    @property
+    def refused(self) -> int:
+        """Variants not run: a parameter outside its domain."""
+        return int(self.table["refused"].eq(True).sum()) if "refused" in self.table else 0
 
     @property
     def throughput(self) -> float:
@@ -1026,7 +1052,7 @@ def run_sweep(
                         shown.add(text)
                         warnings.warn(text, category, stacklevel=2)
                 _write_part(parts, outcome)
-                failed += sum(not r["ok"] for r in outcome.rows)
+                failed += sum(not r["ok"] and not r.get("refused") for r in outcome.rows)
                 done = snapshot.done + len(outcome.rows)
                 snapshot = Progress(len(variants), done, failed, resumed, time.perf_counter() - tic)
                 if bar is not None:
@@ -1050,14 +1076,21 @@ def run_sweep(
         if bar is not None and pending:
             bar.update(replace(snapshot, elapsed_s=wall), final=True)
         table = _consolidate(out, [v.id for v in variants], design)
-        _update_manifest(out, manifest, "complete", len(table), int((~table["ok"]).sum()))
+        _update_manifest(out, manifest, "complete", len(table), _failed(table))
         return SweepOutcome(table, out, design, len(pending), resumed, wall, backend.slots)
 
 
 @contextmanager
 def _locked(out: Path, case_path: Path) -> Iterator[None]:
     """Hold ``out/sweep.lock`` (an advisory lock, POSIX only): one sweep per folder."""
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise OutputFolderError(out, "is a file, not a folder; name a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputFolderError(
+            out, f"cannot be created ({err.strerror or err}); name a writable folder"
+        ) from None
     try:
         import fcntl
     except ImportError:  # Windows: no lock
@@ -1114,6 +1147,8 @@ def _manifest(case: Case, design: Design, variants: Sequence[SweepVariant]) -> d
         "backsim_version": __version__,
         "case": str(case.path),
         "case_sha256": _sha256(case.path),
+        "title": case.title,
+        **case.presentation(),
         **design.to_dict(),
         "variants": len(variants),
         "variants_sha256": ids,
@@ -1171,7 +1206,7 @@ def _prepare(out: Path, manifest: dict[str, Any], restart: bool, case_path: Path
 def _update_manifest(
     out: Path, manifest: dict[str, Any], status: str, done: int | None, failed: int | None
 ) -> None:
-    from backsim.cli import atomic_write
+    from backsim.io import atomic_write
 
     data = dict(manifest, status=status, updated=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
     if done is not None:
@@ -1199,7 +1234,7 @@ def _finished(parts: Path) -> dict[str, bool]:
 def _write_part(parts: Path, outcome: ChunkOutcome) -> Path:
     import pandas as pd
 
-    from backsim.cli import atomic_write
+    from backsim.io import atomic_write
 
     rows = outcome.rows
     ids = "\n".join(r["variant_id"] for r in rows)
@@ -1254,7 +1289,7 @@ def _read_parts(out: Path) -> tuple[Any, dict[str, str]]:
 
 def _consolidate(out: Path, ids: Sequence[str], design: Design) -> Any:
     """The parts as one table in ``out/sweep.parquet`` (atomically); returns it."""
-    from backsim.cli import atomic_write
+    from backsim.io import atomic_write
 
     table, units = _read_parts(out)
     table = table[table["variant_id"].isin(set(ids))]
@@ -1263,6 +1298,8 @@ def _consolidate(out: Path, ids: Sequence[str], design: Design) -> Any:
     table = table[[c for c in first if c in table.columns] + rest].reset_index(drop=True)
     for col in ("ok", "feasible"):
         table[col] = table[col].astype(bool)
+    # (Parts written before refused rows existed have no such column: none was refused.)
+    table["refused"] = table["refused"].eq(True) if "refused" in table else False
     for col in ("index", "violations", "events", "warnings"):
         if col in table.columns:  # integers; null where a variant failed
             table[col] = table[col].astype("Int64")
@@ -1270,6 +1307,14 @@ def _consolidate(out: Path, ids: Sequence[str], design: Design) -> Any:
     arrow = _arrow(table, units)
     atomic_write(out / TABLE, lambda tmp: _write_parquet(arrow, tmp))
     return table
+
+
+def _failed(table: Any) -> int:
+    """Rows of ``table`` whose simulation failed: not ok, and not refused unrun."""
+    failed = ~table["ok"].astype(bool)
+    if "refused" in table:
+        failed &= ~table["refused"].eq(True)
+    return int(failed.sum())
 
 
 def load_table(out: str | Path) -> Any:
@@ -1295,9 +1340,11 @@ def register(subparsers: Any) -> None:
         "simulation for each parameter set on the model built once per process. Results "
         "go to DIR/sweep.parts/ as they arrive and to DIR/sweep.parquet (one row per "
         "variant: parameters, energies per phase, losses, peaks, violations) at the end; "
-        "DIR/sweep.json records the design. An interrupted sweep resumes when run again "
-        "with the same arguments. The design may also come from a [study.sweep] table of "
-        "the case file; arguments given here replace its entries.",
+        "DIR/sweep.json records the design. Ctrl-C or SIGTERM stops the sweep at once "
+        "(exit code 130 or 143; the manifest then says interrupted); an interrupted "
+        "sweep resumes when run again with the same arguments. The design may also come "
+        "from a [study.sweep] table of the case file; arguments given here replace its "
+        "entries.",
     )
     p.add_argument("case", type=Path, metavar="CASE", help="the case file (TOML)")
     p.add_argument(
@@ -1385,14 +1432,15 @@ def _command(args: argparse.Namespace) -> int:
                 timeout_s=args.timeout if args.timeout > 0 else None,
                 progress=not args.quiet,
             )
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as err:  # Ctrl-C, SIGTERM (interrupts.Interrupted)
             done = len(_finished(args.out / PARTS))
+            start = "\n" if sys.stderr.isatty() else ""  # after the progress bar's line
             print(
-                f"\nbacksim: interrupted: {done} variants are kept in {args.out / PARTS}; "
+                f"{start}backsim: interrupted: {done} variants are kept in {args.out / PARTS}; "
                 "run the same command again to resume",
                 file=sys.stderr,
             )
-            return 130
+            return interrupts.exit_code(err)
         except SweepInterrupted as err:
             print(f"backsim: error: {err}", file=sys.stderr)
             return 1
@@ -1430,7 +1478,11 @@ def _print_summary(case: Case, o: SweepOutcome, out: TextIO) -> None:
         file=out,
     )
     feasible = int(t["feasible"].sum())
-    print(f"done {len(t)}, failed {o.failed}, feasible {feasible}", file=out)
+    refused = f", refused {o.refused}" if o.refused else ""
+    print(f"done {len(t)}, failed {o.failed}{refused}, feasible {feasible}", file=out)
+    if o.refused:
+        first = t.loc[t["refused"].eq(True), "error"].iloc[0]
+        print(f"refused (not run, a parameter outside its domain), e.g.: {first}", file=out)
     best = o.best()
     if best is None:
         print("no feasible variant", file=out)

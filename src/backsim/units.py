@@ -1,0 +1,257 @@
+"""Physical units: one registry, a strict grammar for quantities, conversions.
+
+Every unit string backsim reads (in a case file, on the command line, in a model) goes
+through :func:`parse_unit`, and every quantity string through :func:`parse_quantity`.
+Both accept a *grammar*, not an expression: a quantity is a decimal number followed by an
+optional unit expression; a unit expression is unit names joined by ``*``, ``.``, ``/``
+or a space, each with an optional power (``^2``, ``**-1``, ``^0.5``, ``^(1/2)``), and one level of
+parentheses (``kg/(m*s)``). Nothing is evaluated: ``"9**9**9 kg"`` or ``"2*3 m"`` are
+refused, not computed, so a case file cannot make the tool hang on arithmetic. The unit
+names are pint's (``bar``, ``mm``, ``L/min``, ``N*s/m``, ``%``, ``Hz``, ``Ohm``).
+
+Example
+-------
+>>> from backsim.units import parse_quantity, convert
+>>> value, unit = parse_quantity("150 bar")
+>>> convert(value, unit, "Pa")
+15000000.0
+"""
+
+from __future__ import annotations
+
+import difflib
+import functools
+import math
+import re
+from typing import Any
+
+__all__ = [
+    "MAX_POWER",
+    "UnitError",
+    "convert",
+    "dimension",
+    "parse_quantity",
+    "parse_unit",
+    "registry",
+    "same_dimension",
+    "to_si",
+]
+
+#: The largest magnitude of a power in a unit expression (``m^3``, ``s^-2``).
+MAX_POWER = 9
+#: The longest unit or quantity string read (a guard, not a limit anyone meets).
+MAX_LENGTH = 200
+
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_QUANTITY = re.compile(rf"^\s*(?P<number>{_NUMBER})\s*(?P<unit>.*?)\s*$")
+_TOKEN = re.compile(
+    r"\s*(?:(?P<name>[A-Za-z_\u00b0\u00b5\u03bc\u03a9%][A-Za-z0-9_\u00b0\u00b5\u03bc\u03a9]*)"
+    r"|(?P<power>\*\*|\^)\s*(?P<exp>\(\s*[-+]?\d+(?:\s*/\s*[1-9]\d*|\.\d{1,3})?\s*\)|[-+]?\d+(?:\.\d{1,3})?)"
+    r"|(?P<op>[*/.()])|(?P<one>1))"
+)
+
+
+class UnitError(ValueError):
+    """A unit or quantity string outside the grammar, or a unit pint does not know.
+
+    ``text`` is the string as given; the message says what is wrong and what is meant.
+    """
+
+    def __init__(self, text: str, problem: str) -> None:
+        self.text = text
+        self.problem = problem
+        super().__init__(f"{text!r}: {problem}")
+
+
+@functools.lru_cache(maxsize=1)
+def registry() -> Any:
+    """The one pint ``UnitRegistry`` of backsim (``Ohm`` accepted as ``ohm``)."""
+    import pint
+
+    reg = pint.UnitRegistry()
+    reg.define("Ohm = ohm")
+    return reg
+
+
+def _power(text: str, whole: str) -> float:
+    """The power in ``^2``, ``^-1``, ``^0.5`` or ``^(1/2)``, within +-MAX_POWER."""
+    inner = text.strip().strip("()").strip()
+    num, _, den = inner.partition("/")
+    k = int(num) / int(den) if den else float(num)
+    if not math.isfinite(k) or abs(k) > MAX_POWER:
+        raise UnitError(whole, f"the power {inner} is out of range (|power| <= {MAX_POWER})")
+    return int(k) if k == int(k) else k
+
+
+@functools.lru_cache(maxsize=512)
+def _named_unit(name: str, whole: str) -> Any:
+    reg = registry()
+    try:
+        return reg.Unit(name)
+    except Exception:  # pint: UndefinedUnitError and, for odd names, others
+        close = difflib.get_close_matches(name, ["m", "mm", "s", "kg", "N", "Pa", "bar"], n=2)
+        hint = f"; did you mean {' or '.join(close)}?" if close else ""
+        raise UnitError(whole, f"{name!r} is not a unit{hint}") from None
+
+
+def parse_unit(text: str) -> Any:
+    """The pint unit of the unit expression ``text`` (see the module docstring).
+
+    ``""`` and ``"1"`` are the dimensionless unit. Raises :class:`UnitError` naming the
+    string for anything outside the grammar or an unknown unit name.
+    """
+    return _parse_unit(text.strip())
+
+
+@functools.lru_cache(maxsize=1024)
+def _parse_unit(text: str) -> Any:
+    reg = registry()
+    if len(text) > MAX_LENGTH:
+        raise UnitError(text[:40] + "...", f"longer than {MAX_LENGTH} characters")
+    if text in ("", "1"):
+        return reg.dimensionless
+    # Tokens: (kind, value); then a two-level product of factors with integer powers.
+    pos, tokens = 0, []
+    while pos < len(text):
+        m = _TOKEN.match(text, pos)
+        if m is None or m.end() == pos:
+            rest = text[pos:].strip()
+            if not rest:
+                break
+            raise UnitError(
+                text,
+                f"cannot read {rest[:20]!r}: a unit is names such as m, kg, bar with "
+                "powers (m^3, Pa^0.5), joined by * . / or a space",
+            )
+        if m.group("name"):
+            tokens.append(("name", m.group("name")))
+        elif m.group("power"):
+            tokens.append(("power", _power(m.group("exp"), text)))
+        elif m.group("op"):
+            tokens.append(("op", m.group("op")))
+        else:
+            tokens.append(("one", "1"))
+        pos = m.end()
+    if not tokens:
+        return reg.dimensionless
+    unit, end = _product(tokens, 0, 0, text)
+    if end != len(tokens):
+        raise UnitError(text, "a ')' without its '('")
+    return unit
+
+
+def _product(tokens: list[tuple[str, Any]], i: int, depth: int, text: str) -> tuple[Any, int]:
+    """Factors joined by ``*``, ``.``, ``/`` or nothing from ``tokens[i]`` up to a ``)``
+    or the end; each factor a name, ``1`` or a parenthesized product, with an optional
+    power. ``/`` divides by the next factor only (``kg/m/s`` is kg m^-1 s^-1)."""
+    result, sign, expect_factor = registry().dimensionless, 1, True
+    while i < len(tokens):
+        kind, value = tokens[i]
+        if kind == "op" and value == ")":
+            break
+        if kind == "op" and value in "*./":
+            if expect_factor:
+                raise UnitError(text, f"{value!r} must stand between two units")
+            sign, expect_factor = (-1 if value == "/" else 1), True
+            i += 1
+            continue
+        if kind == "power":
+            raise UnitError(text, "a power must follow a unit name")
+        if kind == "name":
+            factor, i = _named_unit(str(value), text), i + 1
+        elif kind == "one":
+            factor, i = registry().dimensionless, i + 1
+        else:  # "("
+            if depth >= 1:
+                raise UnitError(text, "parentheses nest only one level")
+            factor, i = _product(tokens, i + 1, depth + 1, text)
+            if i >= len(tokens):
+                raise UnitError(text, "a '(' without its ')'")
+            i += 1
+        if i < len(tokens) and tokens[i][0] == "power":
+            factor, i = factor ** tokens[i][1], i + 1
+        result = result * factor**sign
+        sign, expect_factor = 1, False
+    if expect_factor:
+        raise UnitError(text, "a unit expression must end with a unit")
+    if depth == 0 and i < len(tokens):
+        raise UnitError(text, "a ')' without its '('")
+    return result, i
+
+
+def parse_quantity(text: str) -> tuple[float, Any]:
+    """A number and its unit from ``"150 bar"``, ``"3cm^2"``, ``"-1 %"``, ``"1200/s"``.
+
+    Returns the number (as written, in the returned unit) and the pint unit. Raises
+    :class:`UnitError` when the number is missing or not finite, or the unit is outside
+    the grammar of :func:`parse_unit`.
+    """
+    raw = text
+    if len(raw) > MAX_LENGTH:
+        raise UnitError(raw[:40] + "...", f"longer than {MAX_LENGTH} characters")
+    m = _QUANTITY.match(raw)
+    if m is None:
+        raise UnitError(raw, "not a number with a unit, such as '150 bar' or '3 cm^2'")
+    number = float(m.group("number"))
+    if not math.isfinite(number):
+        raise UnitError(raw, "the number is not finite")
+    unit = m.group("unit")
+    if unit.startswith("/"):  # "1200/s"
+        unit = "1" + unit
+    if unit[:1] in ("*", "^") or (unit[:1].isdigit() and not unit.startswith("1/")):
+        raise UnitError(
+            raw,
+            "one number followed by a unit is read; arithmetic such as 2*3 or 9**9 is "
+            "not evaluated: write the number out",
+        )
+    try:
+        return number, parse_unit(unit)
+    except UnitError as err:
+        raise UnitError(raw, err.problem) from None
+
+
+def dimension(unit: str | Any) -> str:
+    """The dimension of ``unit`` in words for messages (``[length] / [time]``)."""
+    u = parse_unit(unit) if isinstance(unit, str) else unit
+    dim = str(u.dimensionality)
+    return "no dimension" if dim == "dimensionless" else dim.replace(" ** ", "^")
+
+
+def same_dimension(a: str, b: str) -> bool:
+    """True if units ``a`` and ``b`` have the same dimension (``"bar"`` and ``"Pa"``)."""
+    return bool(parse_unit(a or "1").dimensionality == parse_unit(b or "1").dimensionality)
+
+
+def convert(value: float, from_unit: str | Any, to_unit: str | Any) -> float:
+    """``value`` in ``from_unit`` expressed in ``to_unit`` (units of the same dimension).
+
+    Raises :class:`UnitError` when the dimensions differ or the result is not finite.
+    """
+    if isinstance(from_unit, str) and isinstance(to_unit, str) and from_unit == to_unit:
+        return float(value)
+    src = parse_unit(from_unit) if isinstance(from_unit, str) else from_unit
+    dst = parse_unit(to_unit) if isinstance(to_unit, str) else to_unit
+    if src.dimensionality != dst.dimensionality:
+        raise UnitError(
+            str(from_unit),
+            f"has dimension {dimension(src)}, not that of {to_unit} ({dimension(dst)})",
+        )
+    try:
+        out = float(registry().Quantity(float(value), src).to(dst).magnitude)
+    except (OverflowError, ValueError, ArithmeticError) as exc:
+        raise UnitError(str(from_unit), f"cannot convert {value!r} to {to_unit}: {exc}") from None
+    except Exception as exc:  # pint: offset units (degC) and others
+        raise UnitError(str(from_unit), f"cannot convert to {to_unit}: {exc}") from None
+    if not math.isfinite(out):
+        raise UnitError(f"{value} {from_unit}", f"is not finite in {to_unit}")
+    return out
+
+
+def to_si(value: float, unit: str | Any) -> float:
+    """``value`` in ``unit`` expressed in SI base units."""
+    u = parse_unit(unit) if isinstance(unit, str) else unit
+    q = registry().Quantity(float(value), u).to_base_units()
+    out = float(q.magnitude)
+    if not math.isfinite(out):
+        raise UnitError(f"{value} {unit}", "is not finite in SI units")
+    return out

@@ -539,3 +539,28 @@ def test_optimize_where_no_design_simulates_exits_1_with_its_files(
     assert optimum["feasible"] is False and optimum["summary"] is None and optimum["error"]
     assert optimum["failed_evaluations"] == optimum["evaluations"] >= 1
     assert (out / "evaluations.csv").is_file()
+
+
+def test_a_sweep_range_outside_the_domain_is_refused_up_front(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    case = _servo(tmp_path)
+    code, _, err = _cli(tmp_path, capsys, "sweep", str(case), "--param", "m=-50kg:0kg:3")
+    assert code == 2
+    _one_error(err, "--param", "every value of the parameter m", "> 0 kg")
+    assert not (tmp_path / "work" / "out" / "sweep.parquet").exists()
+
+
+def test_results_larger_than_memory_are_refused_before_the_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import importlib
+
+    simulator = importlib.import_module("backsim.simulate.simulator")
+    monkeypatch.setattr(simulator, "available_memory", lambda: 50_000_000)
+    # 1.6e5 points x ~90 variables x 32 B: about 0.5 GB against the 50 MB "available".
+    case = _servo(tmp_path, {r"^output_step = .*$": 'output_step = "10 us"'})
+    code, _, err = _cli(tmp_path, capsys, "run", str(case), "--no-figures")
+    assert code == 2
+    _one_error(err, "the results would take about", "output points", "larger output step")
+    assert not (tmp_path / "work" / "out").exists()

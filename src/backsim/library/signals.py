@@ -35,7 +35,6 @@ import csv
 import functools
 import itertools
 import math
-import os
 import re
 import warnings
 from collections.abc import Callable, Sequence
@@ -54,6 +53,7 @@ from backsim.library.filters import (
     design_lowpass,
 )
 from backsim.model.signal import Signal, segment_time
+from backsim.resources import available_memory
 from backsim.units import UnitError, parse_unit, registry
 
 __all__ = [
@@ -565,39 +565,13 @@ class TableTooLarge(TableError):
         super().__init__(path, message)
 
 
-def _available_memory() -> int | None:
-    """Memory [bytes] this process can still allocate: the smaller of the system's
-    ``MemAvailable`` and what the cgroup (container) limit leaves; None if unknown."""
-    found: list[int] = []
-    try:
-        for line in Path("/proc/meminfo").read_text().splitlines():
-            if line.startswith("MemAvailable:"):
-                found.append(int(line.split()[1]) * 1024)
-                break
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
-        if limit != "max":
-            used = int(Path("/sys/fs/cgroup/memory.current").read_text().strip())
-            found.append(max(int(limit) - used, 0))
-    except (OSError, ValueError):
-        pass
-    if not found:
-        try:  # other POSIX systems
-            found.append(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-        except (AttributeError, OSError, ValueError):
-            return None
-    return min(found)
-
-
 def _check_rows(path: Path) -> None:
     """Refuse a file with more lines than table points fit here, before parsing it.
 
     The lines are counted in 16 MB blocks (a bound on the rows: the header and blank
     lines are counted too), so nothing of the size of the table is allocated first.
     """
-    avail = _available_memory()
+    avail = available_memory()
     limit = MAX_TABLE_POINTS
     why = f"at most {MAX_TABLE_POINTS:,} points"
     if avail is not None and avail // TABLE_BYTES_PER_POINT < limit:

@@ -22,10 +22,11 @@ from backsim.compiler.blt import PivotProofs, failed_proofs, pivot_proofs
 from backsim.compiler.codegen import CompiledModel
 from backsim.compiler.errors import BuildError, internal_error_text, raised_outside
 from backsim.interrupts import Interrupted
+from backsim.resources import available_memory, format_bytes
 from backsim.simulate import native
 from backsim.simulate.errors import ParameterDomainError, SimulationError
 from backsim.simulate.functions import ModelFunctions, RootLayout
-from backsim.simulate.grid import output_grid
+from backsim.simulate.grid import OutputGrid, output_grid
 from backsim.simulate.jit import JitError, jit_default
 from backsim.simulate.options import MIN_STEPS, Limit, SimulationOptions
 from backsim.simulate.result import Result
@@ -82,6 +83,7 @@ class Simulator:
             options.n_points,
         )
         self._names = self._name_index()
+        _check_result_memory(self.grid, len(self._names))
         watched = self._watched_names()
         self.watched = tuple(watched)
         self.watched_index = np.array([self._names[n][0] for n in watched], dtype=int)
@@ -484,3 +486,23 @@ class Simulator:
             if not np.isfinite(p[index[name]]):
                 raise ValueError(f"parameter {name!r}: {value!r} is not a finite number")
         return p
+
+
+#: Bytes a recorded value costs, all copies counted: the result's arrays, the
+#: interpolation of tearing variables at output points, and a table written from it.
+RESULT_BYTES_PER_VALUE = 32
+
+
+def _check_result_memory(grid: OutputGrid, columns: int) -> None:
+    """Refuse, before anything is allocated, a run whose results would not fit in the
+    memory left (output points times recorded variables)."""
+    points = 1 + sum(len(seg) for seg in grid.segments)
+    need = points * max(columns, 1) * RESULT_BYTES_PER_VALUE
+    avail = available_memory()
+    if avail is not None and need > avail:
+        raise BuildError(
+            f"the results would take about {format_bytes(need)} ({points:,} output points "
+            f"x {columns} variables), but {format_bytes(avail)} of memory is available: "
+            "choose a larger output step; limits and extremes are found between output "
+            "points whatever the step"
+        )

@@ -81,6 +81,7 @@ import numpy as np
 from backsim import __version__, interrupts
 from backsim.compiler.errors import BuildError
 from backsim.io import OutputFolderError
+from backsim.model.variables import Domain
 from backsim.simulate.errors import ParameterDomainError, SimulationError
 from backsim.studies.case import Case, CaseError, ModelParameter, convert, load_case, same_dimension
 from backsim.units import parse_quantity, registry
@@ -417,6 +418,20 @@ def check_design(case: Case, design: Design, key: str = "--param") -> Design:
         seen.add(r.name)
         if r.name in _HEAD or r.name in _STATUS:
             raise CaseError(case.path, key, f"{r.name!r} would clash with a column", "")
+        par = case.model.parameters[r.name]
+        if par.domain is not None:
+            try:
+                par.domain.intersect(Domain(r.low, r.high))
+            except ValueError:  # no value of the range is admissible: nothing would run
+                where = f"the parameter {r.name} of {par.component or 'the model'}"
+                raise CaseError(
+                    case.path,
+                    key,
+                    f"every value of {where} in [{r.low:g}, {r.high:g}] {par.unit} lies "
+                    f"outside its domain {par.domain.describe(par.unit)}: every variant "
+                    "would be refused",
+                    f"a range that meets {par.domain.describe(par.unit)}",
+                ) from None
     if design.method not in METHODS:
         raise CaseError(case.path, "--method", f"got {design.method!r}", f"one of {METHODS}")
     if design.method == "grid":

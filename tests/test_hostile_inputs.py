@@ -186,7 +186,7 @@ def test_a_case_file_does_not_import_modules(
         ('"../evil.py"', ("model.file", "inside the case file's folder")),
         ('"/etc/passwd"', ("model.file", "inside the case file's folder")),
         ('"missing.py"', ("model.file", "no such file")),
-        ('"notes.txt"', ("model.name", "not a Python file")),
+        ('"notes.txt"', ("model.file", "not a Python file")),
         ('"drive.py"', ("model.name", "defines no 'Drivee'", "did you mean Drive")),
         ("42", ("model.file", "expected a Python file")),
     ],
@@ -564,3 +564,193 @@ def test_results_larger_than_memory_are_refused_before_the_run(
     assert code == 2
     _one_error(err, "the results would take about", "output points", "larger output step")
     assert not (tmp_path / "work" / "out").exists()
+
+
+# -- found by an independent probe: links, records and devices in shared folders --------
+
+
+def test_a_lock_file_that_links_outside_is_replaced_not_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    case = _servo(tmp_path)
+    out = tmp_path / "work" / "out"
+    out.mkdir(parents=True)
+    precious = tmp_path / "precious.txt"
+    precious.write_text("precious", encoding="utf-8")
+    os.symlink(precious, out / ".backsim.lock")
+    code, _, err = _cli(tmp_path, capsys, "run", str(case), "--no-figures")
+    assert code == 0, err
+    assert precious.read_text(encoding="utf-8") == "precious"
+
+
+def test_only_backsims_own_files_are_ever_removed(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # A crafted record of "the previous run's files", a user's temporary file in a
+    # folder of --out, and a link from --out to a folder outside with a .tmp file in it.
+    case = _servo(tmp_path)
+    out = tmp_path / "work" / "out"
+    (out / "mydata").mkdir(parents=True)
+    (out / "mydata" / ".draft.tmp").write_text("mine", encoding="utf-8")
+    (out / "notes.txt").write_text("mine", encoding="utf-8")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / ".keep.tmp").write_text("mine", encoding="utf-8")
+    os.symlink(elsewhere, out / "linked")
+    (out / ".backsim-files.json").write_text(
+        json.dumps({"files": ["notes.txt", "mydata/.draft.tmp", "../precious", "/etc/hosts"]}),
+        encoding="utf-8",
+    )
+    code, _, err = _cli(tmp_path, capsys, "run", str(case), "--no-figures")
+    assert code == 0, err
+    assert (out / "notes.txt").is_file() and (out / "mydata" / ".draft.tmp").is_file()
+    assert (elsewhere / ".keep.tmp").is_file()
+
+
+def test_an_empty_out_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    case = _servo(tmp_path)
+    code, _, err = _cli(tmp_path, capsys, "run", str(case), "--out", "", out=None)
+    assert code == 2
+    assert "--out" in err and "empty folder name" in err
+    assert not (tmp_path / "work" / "summary.json").exists()
+
+
+def test_an_empty_variant_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    case = _servo(tmp_path)
+    code, _, err = _cli(tmp_path, capsys, "run", str(case), "--variant=", "--no-figures")
+    assert code == 2
+    _one_error(err, "there is no variant ''")
+
+
+def _fifo(path: Path) -> Path:
+    os.mkfifo(path)
+    return path
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "folder"])
+def test_a_case_file_that_is_not_a_regular_file_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], kind: str
+) -> None:
+    (tmp_path / "work").mkdir()
+    path = tmp_path / "work" / "case.toml"
+    if kind == "fifo":
+        _fifo(path)
+    elif kind == "device":
+        os.symlink("/dev/zero", path)
+    else:
+        path.mkdir()
+    code, _, err = _cli(tmp_path, capsys, "check", "case.toml", out=None)
+    assert code == 2
+    _one_error(err, "is not a regular file")
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device"])
+def test_a_csv_duty_cycle_that_is_not_a_regular_file_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], kind: str
+) -> None:
+    case = _servo(
+        tmp_path,
+        {r"^points = \[\[0\.0, 0\.0\].*$": 'csv = "x.csv"\ntime_column = "t"\nvalue_column = "x"'},
+    )
+    if kind == "fifo":
+        _fifo(case.parent / "x.csv")
+    else:
+        os.symlink("/dev/zero", case.parent / "x.csv")
+    code, _, err = _cli(tmp_path, capsys, "check", str(case), out=None)
+    assert code == 2
+    _one_error(err, "duty_cycle.x_p.csv", "not a regular file")
+
+
+def test_deeply_nested_toml_is_a_case_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    case = _servo(
+        tmp_path, {r"^points = \[\[0\.0, 0\.0\].*$": "points = " + "[" * 5000 + "]" * 5000}
+    )
+    code, _, err = _cli(tmp_path, capsys, "check", str(case), out=None)
+    assert code == 2
+    assert err.startswith("backsim: error: ") and str(case) in err
+
+
+@pytest.mark.parametrize(
+    ("pattern", "text", "words"),
+    [
+        (r"^x_o = .*$", 'x_o = "-1 %%"', ("follows a unit directly",)),
+        (r"^m = .*$", 'm = "50 kgkg"', ("'kgkg' is not a unit",)),
+        (r"^x_o = .*$", 'x_o = "3 dB"', ("logarithmic unit",)),
+        (r"order = 5", "order = 10000000", ("order", "<= 20")),
+        (r"v_max = \"0.1 m/s\"", 'v_max = "0.1 m/s", points = 1000000000', ("points",)),
+    ],
+)
+def test_values_that_would_be_misread_or_crawl_are_refused(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    pattern: str,
+    text: str,
+    words: tuple[str, ...],
+) -> None:
+    case = _servo(tmp_path, {pattern: text})
+    code, _, err = _cli(tmp_path, capsys, "check", str(case), out=None)
+    assert code == 2
+    _one_error(err, *words)
+
+
+def test_a_model_file_importing_a_sibling_says_why(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    case = _servo(tmp_path, {r'^name = "servo-flat".*$': 'name = "Drive"\nfile = "drive.py"'})
+    (case.parent / "helper.py").write_text("X = 1\n", encoding="utf-8")
+    (case.parent / "drive.py").write_text("import helper\n", encoding="utf-8")
+    code, _, err = _cli(tmp_path, capsys, "check", str(case), out=None)
+    assert code == 2
+    _one_error(err, "model.file", "No module named 'helper'", "loaded on its own")
+
+
+def test_a_model_file_that_is_a_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    case = _servo(tmp_path, {r'^name = "servo-flat".*$': 'name = "Drive"\nfile = "."'})
+    code, _, err = _cli(tmp_path, capsys, "check", str(case), out=None)
+    assert code == 2
+    _one_error(err, "model.file", "is a folder")
+
+
+def test_report_where_a_folder_is_in_the_way(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "work" / "out"
+    (out / "report.html").mkdir(parents=True)
+    (out / "summary.json").write_text(
+        json.dumps({"title": "x", "variants": {"a": {"label": "a"}}}), encoding="utf-8"
+    )
+    code, _, err = _cli(tmp_path, capsys, "report", "out", out=None, writes="out")
+    assert code == 2
+    _one_error(err, "report.html", "a folder is in the way")
+
+
+def test_an_exact_table_of_a_million_points_is_refused() -> None:
+    import numpy as np
+
+    from backsim.library.signals import MAX_EXACT_POINTS, Table
+
+    t = np.linspace(0.0, 1.0, MAX_EXACT_POINTS + 1)
+    with pytest.raises(ValueError, match="restarts the integration"):
+        Table(tuple(t), tuple(t), sampled=False)
+
+
+def test_an_interrupt_after_the_simulations_keeps_every_finished_variant(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import backsim.cli as cli
+    from backsim.interrupts import Interrupted
+
+    def interrupted(*args: object, **kwargs: object) -> list[Path]:
+        raise Interrupted(signal.SIGINT)
+
+    monkeypatch.setattr(cli, "_write_outputs", interrupted)  # Ctrl-C while writing
+    case = _servo(tmp_path)
+    code, _, err = _cli(tmp_path, capsys, "compare", str(case), "--no-figures")
+    assert code == 130
+    out = tmp_path / "work" / "out"
+    assert (out / "table1" / "timeseries.csv").is_file()
+    assert (out / "table2" / "timeseries.parquet").is_file()
+    assert not (out / "summary.json").exists()
+    assert "finished variant(s) table1, table2" in err and "incomplete" in err

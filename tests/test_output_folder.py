@@ -101,21 +101,21 @@ def test_a_run_killed_midway_leaves_the_previous_result(tmp_path: Path) -> None:
 def test_a_commit_replaces_the_previous_run_as_a_whole(tmp_path: Path) -> None:
     out = tmp_path / "out"
     with OutputFolder(out, marker="summary.json") as f:
-        f.write_text("a/x.csv", "1")
-        f.write_text("b/x.csv", "1")
+        f.write_text("a/timeseries.csv", "1")
+        f.write_text("b/timeseries.csv", "1")
         f.write_text("summary.json", "{}")
         f.commit()
     with OutputFolder(out, marker="summary.json") as f:
-        f.write_text("a/x.csv", "2")
+        f.write_text("a/timeseries.csv", "2")
         # Before the commit the folder still holds the first run only.
-        assert (out / "b" / "x.csv").read_text() == "1"
+        assert (out / "b" / "timeseries.csv").read_text() == "1"
         f.write_text("summary.json", "{}")
         f.commit()
-    assert (out / "a" / "x.csv").read_text() == "2"
+    assert (out / "a" / "timeseries.csv").read_text() == "2"
     assert not (out / "b").exists()  # the first run's file that the second did not write
     # A command that fails before its commit leaves the folder as it was.
     with pytest.raises(RuntimeError), OutputFolder(out, marker="summary.json") as f:
-        f.write_text("a/x.csv", "3")
+        f.write_text("a/timeseries.csv", "3")
         raise RuntimeError("simulation failed")
-    assert (out / "a" / "x.csv").read_text() == "2"
+    assert (out / "a" / "timeseries.csv").read_text() == "2"
     assert not [p for p in out.iterdir() if p.name.startswith(".staging")]

@@ -136,11 +136,19 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _folder_argument(text: str) -> Path:
+    """``--out DIR``: a folder name, not empty (``Path("")`` would be the current
+    folder, which a user who typed ``--out ""`` did not mean)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty folder name; name a folder")
+    return Path(text)
+
+
 def add_out_option(p: argparse.ArgumentParser) -> None:
     """The ``--out DIR`` option every command that writes files shares."""
     p.add_argument(
         "--out",
-        type=Path,
+        type=_folder_argument,
         default=Path("backsim-out"),
         metavar="DIR",
         help="folder for the output files (default: ./backsim-out)",
@@ -160,14 +168,16 @@ def _run(args: argparse.Namespace) -> int:
 
     with OutputFolder(args.out, marker=SUMMARY) as folder:
         case = load_case(args.case)
-        variant = case.variant(args.variant) if args.variant else case.baseline
-        with _notes(), _keep_partial(folder):
+        variant = case.variant(args.variant) if args.variant is not None else case.baseline
+        done: list[VariantRun] = []
+        with _notes(), _keep_partial(folder, done):
             study = evaluate(case, [variant.name])
-        out = sys.stdout
-        _print_header(study, out)
-        _print_run(study.runs[0], case, out)
-        written = _write_outputs(study, folder, figures=not args.no_figures, comparison=False)
-        folder.commit()
+            done += study.runs
+            out = sys.stdout
+            _print_header(study, out)
+            _print_run(study.runs[0], case, out)
+            written = _write_outputs(study, folder, figures=not args.no_figures, comparison=False)
+            folder.commit()
     _print_written(written, args.out, out)
     return 0
 
@@ -177,15 +187,17 @@ def _compare(args: argparse.Namespace) -> int:
 
     with OutputFolder(args.out, marker=SUMMARY) as folder:
         case = load_case(args.case)
-        with _notes(), _keep_partial(folder):
+        done: list[VariantRun] = []
+        with _notes(), _keep_partial(folder, done):
             study = evaluate(case)
-        out = sys.stdout
-        _print_header(study, out)
-        for run in study.runs:
-            _print_run(run, case, out)
-        _print_comparison(study, out)
-        written = _write_outputs(study, folder, figures=not args.no_figures, comparison=True)
-        folder.commit()
+            done += study.runs
+            out = sys.stdout
+            _print_header(study, out)
+            for run in study.runs:
+                _print_run(run, case, out)
+            _print_comparison(study, out)
+            written = _write_outputs(study, folder, figures=not args.no_figures, comparison=True)
+            folder.commit()
     _print_written(written, args.out, out)
     return 0
 
@@ -431,23 +443,46 @@ def _print_written(written: Sequence[Path], root: Path, out: TextIO) -> None:
 
 
 @contextmanager
-def _keep_partial(folder: OutputFolder) -> Iterator[None]:
-    """On a failed or interrupted simulation, write the results up to the failure (the
-    interrupt) before reporting it (beside the previous complete contents of the folder,
-    which stay as they were)."""
+def _keep_partial(folder: OutputFolder, done: Sequence[VariantRun] = ()) -> Iterator[None]:
+    """On a failed simulation, write the results up to the failure before reporting it
+    (beside the previous complete contents of the folder, which stay as they were).
+
+    On an interrupt, keep what is finished: the time series of the variants simulated
+    to the end (``done``, or those the interrupted study had finished) and the results
+    of the interrupted one up to the interrupt, moved in as an incomplete folder (the
+    previous marker is removed, no new one is written)."""
     try:
         yield
     except interrupts.Interrupted as err:
+        finished = list(done) or list(getattr(err, "finished", ()))
+        kept: list[str] = []
+        for run in finished:
+            write_csv(run.result, folder, f"{run.name}/timeseries.csv")
+            write_parquet(run, folder, f"{run.name}/timeseries.parquet")
+        if finished:
+            names = ", ".join(r.name for r in finished)
+            kept.append(
+                f"the time series of the finished variant(s) {names} "
+                f"({folder.root}/NAME/timeseries.csv)"
+            )
         partial = err.partial
-        if partial is not None and len(partial.time):  # type: ignore[attr-defined]
+        if partial is not None and len(partial.time) and not done:  # type: ignore[attr-defined]
             frame = result_frame(partial)
             name = err.variant or "run"
-            path = folder.write_now(
+            path = folder.write(
                 f"{name}/partial_timeseries.csv",
                 lambda tmp: frame.to_csv(tmp, index=False, float_format="%.10g"),
             )
             t_end = partial.time[-1]  # type: ignore[attr-defined]
-            err.kept = f"the results of variant {name!r} up to t = {t_end:.6g} s are in {path}"
+            kept.append(f"the results of variant {name!r} up to t = {t_end:.6g} s ({path})")
+        if kept:
+            folder.commit()
+            err.kept = (
+                f"kept {' and '.join(kept)}; no {folder.marker}: the folder is incomplete, "
+                "run the command again for the whole study"
+            )
+        else:
+            err.kept = f"nothing was finished; {folder.root} is as it was"
         raise
     except SimulationError as err:
         partial = err.partial

@@ -30,6 +30,7 @@ Example
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import re
@@ -45,6 +46,7 @@ __all__ = [
     "OutputFolderError",
     "atomic_write",
     "inside",
+    "is_output_file",
     "name_problem",
 ]
 
@@ -69,6 +71,16 @@ OUTPUT_FILES = frozenset(
         "parts",
         "logs",
         "optimum",
+    }
+)
+#: Names of the files backsim writes in a variant's folder (``DIR/NAME/...``).
+RUN_FILES = frozenset(
+    {
+        "timeseries.csv",
+        "timeseries.parquet",
+        "partial_timeseries.csv",
+        "duty_cycle.png",
+        "valve.png",
     }
 )
 #: The longest name accepted for a file or folder made from a user's name.
@@ -121,6 +133,17 @@ def name_problem(name: str) -> str | None:
     return None
 
 
+def is_output_file(relative: str) -> bool:
+    """True if ``relative`` names a file backsim writes: one of :data:`OUTPUT_FILES` at
+    the top of the folder, or ``NAME/FILE`` with NAME a valid name and FILE one of
+    :data:`RUN_FILES`. Only such files are ever removed (a folder's record of its files
+    could have been edited)."""
+    parts = relative.split("/")
+    if len(parts) == 1:
+        return parts[0] in OUTPUT_FILES
+    return len(parts) == 2 and name_problem(parts[0]) is None and parts[1] in RUN_FILES
+
+
 def inside(root: Path, relative: str | Path) -> Path:
     """``root / relative``, proven to lie under ``root`` (symbolic links resolved).
 
@@ -148,7 +171,12 @@ def _umask() -> int:
 def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
     """Write ``path`` through ``write(tmp)`` on a temporary file in the same folder, then
     rename it into place: the file is complete or absent (an old one untouched). The
-    file gets the permissions a new file of the user gets (0666 less the umask)."""
+    file gets the permissions a new file of the user gets (0666 less the umask). A
+    link at ``path`` is replaced, its target untouched."""
+    if path.is_dir() and not path.is_symlink():
+        raise IsADirectoryError(
+            errno.EISDIR, "a folder is in the way of this file; remove or rename it", str(path)
+        )
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
@@ -208,6 +236,10 @@ class OutputFolder:
     def open(self) -> None:
         """Check, create and lock the folder; clean what killed runs left behind."""
         root = self.root
+        if not str(root).strip():
+            raise OutputFolderError(root, "an empty name; name a folder")
+        if root.is_symlink() and not root.exists():
+            raise OutputFolderError(root, "is a link to nothing; name a folder")
         if root.exists() and not root.is_dir():
             raise OutputFolderError(root, "is a file, not a folder; name a folder")
         self._created = not root.exists()
@@ -248,7 +280,18 @@ class OutputFolder:
 
     def _lock(self) -> None:
         path = self.root / _LOCK
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
+        if path.is_symlink() or (path.exists() and not path.is_file()):
+            # Never write through a link (a crafted folder could aim it at any file).
+            if path.is_dir() and not path.is_symlink():
+                raise OutputFolderError(self.root, f"{_LOCK} is a folder; remove it")
+            path.unlink()
+        flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+        try:
+            fd = os.open(path, flags, 0o666 & ~_umask())
+        except OSError as err:
+            raise OutputFolderError(
+                self.root, f"cannot be written ({err.strerror or err}); name a writable folder"
+            ) from None
         try:
             import fcntl
         except ImportError:  # Windows: no advisory lock; the staging still holds
@@ -269,15 +312,22 @@ class OutputFolder:
         self._lock_fd = fd
 
     def _clean_stale(self) -> None:
-        """Remove staging folders and temporary files of runs that were killed (we hold
-        the lock, so no live command owns them)."""
+        """Remove staging folders and temporary files of backsim's own files left by
+        killed runs (we hold the lock, so no live command owns them). Links are not
+        followed, and only names backsim gives its temporary files are removed."""
         for p in self.root.iterdir():
-            if p.is_dir() and p.name.startswith(_STAGING):
+            if p.name.startswith(_STAGING) and p.is_dir() and not p.is_symlink():
                 shutil.rmtree(p, ignore_errors=True)
-        for folder in [self.root, *(p for p in self.root.iterdir() if p.is_dir())]:
-            for p in folder.glob(".*.tmp"):
-                if p.is_file():
-                    p.unlink(missing_ok=True)
+        mine = (*OUTPUT_FILES, _FILES)
+        for p in self.root.glob(".*.tmp"):
+            if any(p.name.startswith(f".{n}.") for n in mine) and not p.is_symlink():
+                p.unlink(missing_ok=True)
+        for rel in self._previous():
+            folder = self.root / rel.split("/")[0]
+            if "/" in rel and folder.is_dir() and not folder.is_symlink():
+                for p in folder.glob(".*.tmp"):
+                    if any(p.name.startswith(f".{n}.") for n in RUN_FILES) and p.is_file():
+                        p.unlink(missing_ok=True)
 
     # -- writing -----------------------------------------------------------------------
 
@@ -341,12 +391,16 @@ class OutputFolder:
         text = json.dumps({"files": new}, indent=1) + "\n"
         atomic_write(self.root / _FILES, lambda p: p.write_text(text, encoding="utf-8"))
         for rel in [r for r in new if r != self.marker] + [r for r in new if r == self.marker]:
-            target = self.final(rel)
+            target, staged = self.final(rel), self._staged_path(rel)
+            if not staged.exists():  # moved by a commit that was interrupted
+                continue
             target.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(self._staged_path(rel), target)
+            os.replace(staged, target)
         self._committed = True
 
     def _remove(self, relative: str) -> None:
+        if not is_output_file(relative):  # a crafted record: only backsim's own names
+            return
         try:
             path = self.final(relative)
         except OutputFolderError:  # a crafted file list: never leave the folder

@@ -46,7 +46,7 @@ _NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _QUANTITY = re.compile(rf"^\s*(?P<number>{_NUMBER})\s*(?P<unit>.*?)\s*$")
 _TOKEN = re.compile(
     r"\s*(?:(?P<name>[A-Za-z_\u00b0\u00b5\u03bc\u03a9%][A-Za-z0-9_\u00b0\u00b5\u03bc\u03a9]*)"
-    r"|(?P<power>\*\*|\^)\s*(?P<exp>\(\s*[-+]?\d+(?:\s*/\s*[1-9]\d*|\.\d{1,3})?\s*\)|[-+]?\d+(?:\.\d{1,3})?)"
+    r"|(?P<power>\*\*|\^)\s*(?P<exp>\(\s*[-+]?\d+(?:\s*/\s*[1-9]\d*|\.\d+)?\s*\)|[-+]?\d+(?:\.\d+)?)"
     r"|(?P<op>[*/.()])|(?P<one>1))"
 )
 
@@ -87,11 +87,18 @@ def _power(text: str, whole: str) -> float:
 def _named_unit(name: str, whole: str) -> Any:
     reg = registry()
     try:
-        return reg.Unit(name)
+        unit = reg.Unit(name)
     except Exception:  # pint: UndefinedUnitError and, for odd names, others
         close = difflib.get_close_matches(name, ["m", "mm", "s", "kg", "N", "Pa", "bar"], n=2)
         hint = f"; did you mean {' or '.join(close)}?" if close else ""
         raise UnitError(whole, f"{name!r} is not a unit{hint}") from None
+    # Logarithmic units (dB, Np, octave) are not factors: "3 dB" would silently become
+    # 1.995. pint marks them non-multiplicative (as offset units such as degC, which
+    # have a dimension and convert correctly).
+    multiplicative = getattr(reg.Quantity(1.0, unit), "_is_multiplicative", True)
+    if not multiplicative and unit.dimensionless:
+        raise UnitError(whole, f"{name!r} is a logarithmic unit; give the plain ratio")
+    return unit
 
 
 def parse_unit(text: str) -> Any:
@@ -110,7 +117,7 @@ def _parse_unit(text: str) -> Any:
         raise UnitError(text[:40] + "...", f"longer than {MAX_LENGTH} characters")
     if text in ("", "1"):
         return reg.dimensionless
-    # Tokens: (kind, value); then a two-level product of factors with integer powers.
+    # Tokens: (kind, value, preceded by a space); then a product of factors with powers.
     pos, tokens = 0, []
     while pos < len(text):
         m = _TOKEN.match(text, pos)
@@ -123,14 +130,15 @@ def _parse_unit(text: str) -> Any:
                 f"cannot read {rest[:20]!r}: a unit is names such as m, kg, bar with "
                 "powers (m^3, Pa^0.5), joined by * . / or a space",
             )
+        spaced = m.group(0)[:1].isspace()  # "kg m" multiplies; "%%" or "mkg" is an error
         if m.group("name"):
-            tokens.append(("name", m.group("name")))
+            tokens.append(("name", m.group("name"), spaced))
         elif m.group("power"):
-            tokens.append(("power", _power(m.group("exp"), text)))
+            tokens.append(("power", _power(m.group("exp"), text), spaced))
         elif m.group("op"):
-            tokens.append(("op", m.group("op")))
+            tokens.append(("op", m.group("op"), spaced))
         else:
-            tokens.append(("one", "1"))
+            tokens.append(("one", "1", spaced))
         pos = m.end()
     if not tokens:
         return reg.dimensionless
@@ -140,13 +148,19 @@ def _parse_unit(text: str) -> Any:
     return unit
 
 
-def _product(tokens: list[tuple[str, Any]], i: int, depth: int, text: str) -> tuple[Any, int]:
+def _product(
+    tokens: list[tuple[str, Any, bool]], i: int, depth: int, text: str
+) -> tuple[Any, int]:
     """Factors joined by ``*``, ``.``, ``/`` or nothing from ``tokens[i]`` up to a ``)``
     or the end; each factor a name, ``1`` or a parenthesized product, with an optional
     power. ``/`` divides by the next factor only (``kg/m/s`` is kg m^-1 s^-1)."""
     result, sign, expect_factor = registry().dimensionless, 1, True
     while i < len(tokens):
-        kind, value = tokens[i]
+        kind, value, spaced = tokens[i]
+        if not expect_factor and not spaced and (kind in ("name", "one") or value == "("):
+            raise UnitError(
+                text, f"{value!r} follows a unit directly: join units by *, ., / or a space"
+            )
         if kind == "op" and value == ")":
             break
         if kind == "op" and value in "*./":

@@ -68,6 +68,7 @@ __all__ = [
     "Step",
     "Sum",
     "MAX_TABLE_POINTS",
+    "MAX_EXACT_POINTS",
     "SAMPLED_ABOVE",
     "TABLE_BYTES_PER_POINT",
     "Table",
@@ -543,6 +544,8 @@ def _blank(row: list[str]) -> bool:
 
 #: Tables with more points than this are taken as sampled data (see :class:`Table`).
 SAMPLED_ABOVE = 1000
+#: Most points of an exact table (every point is a restart of the integration).
+MAX_EXACT_POINTS = 100_000
 
 #: Most points a table read from a CSV file may have, whatever the memory available.
 MAX_TABLE_POINTS = 20_000_000
@@ -701,6 +704,13 @@ class Table(PiecewiseLinear):
         if self.sampled is not None and not isinstance(self.sampled, bool):
             raise ValueError(f"sampled must be True, False or None; got {self.sampled!r}")
         sampled = len(times) > SAMPLED_ABOVE if self.sampled is None else self.sampled
+        if not sampled and len(times) > MAX_EXACT_POINTS:
+            # Each point of an exact table restarts the integrator: 1e6 of them is hours.
+            raise ValueError(
+                f"an exact table (sampled=False) of {len(times):,} points restarts the "
+                f"integration at each of them; at most {MAX_EXACT_POINTS:,} are accepted: "
+                "leave sampled unset (or True) for measured data"
+            )
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "values", values)
         object.__setattr__(self, "sampled", sampled)
@@ -802,6 +812,9 @@ class Table(PiecewiseLinear):
         if want_t is not None and not _is_time(want_t):
             raise ValueError(f"time_unit must be a unit of time; got {time_unit!r}")
         path = Path(path)
+        if path.exists() and not path.is_file():
+            # A folder, FIFO or device (/dev/zero) would block or never end.
+            raise TableError(path, "is not a regular file (a folder, a pipe or a device)")
         try:
             fh = path.open(newline="", encoding="utf-8-sig")
         except FileNotFoundError:

@@ -17,7 +17,9 @@ bundled models); a string is a quantity with its own unit, read by pint (``"200 
 from __future__ import annotations
 
 import difflib
+import functools
 import importlib
+import json
 import math
 import re
 import tomllib
@@ -214,7 +216,12 @@ def describe_model(name: str, file: str | Path | None = None) -> ModelInfo:
 
 
 class ModelLookupError(LookupError):
-    """A model name or model file that does not lead to a Component class."""
+    """A model name or model file that does not lead to a Component class; ``key`` is
+    the case file's key at fault (``model.name`` or ``model.file``)."""
+
+    def __init__(self, message: str, key: str = "model.name") -> None:
+        self.key = key
+        super().__init__(message)
 
 
 #: The largest model file read (a guard against reading a wrong file).
@@ -227,14 +234,15 @@ def _class_from_file(path: Path, name: str) -> Callable[[], Component]:
     import hashlib
     import importlib.util
 
+    file_error = functools.partial(ModelLookupError, key="model.file")
     if path.suffix != ".py":
-        raise ModelLookupError(f"{path} is not a Python file (.py)")
+        raise file_error(f"{path} is not a Python file (.py)")
+    if path.stat().st_size > MAX_MODEL_FILE:
+        raise file_error(f"{path} is larger than {MAX_MODEL_FILE // 2**20} MiB")
     try:
         source = path.read_bytes()
     except OSError as exc:
-        raise ModelLookupError(f"cannot read {path}: {exc.strerror or exc}") from None
-    if len(source) > MAX_MODEL_FILE:
-        raise ModelLookupError(f"{path} is larger than {MAX_MODEL_FILE // 2**20} MiB")
+        raise file_error(f"cannot read {path}: {exc.strerror or exc}") from None
     digest = hashlib.sha256(str(path.resolve()).encode() + source).hexdigest()[:16]
     cached = _FILE_MODULES.get(digest)
     if cached is None:
@@ -245,9 +253,15 @@ def _class_from_file(path: Path, name: str) -> Callable[[], Component]:
         try:
             exec(compile(source, str(path), "exec"), module.__dict__)
         except SystemExit:
-            raise ModelLookupError(f"{path} called exit() while being loaded") from None
+            raise file_error(f"{path} called exit() while being loaded") from None
+        except ModuleNotFoundError as exc:
+            raise file_error(
+                f"{path} failed to load: {exc}. A model file is loaded on its own, not "
+                "from a package: it may import backsim and installed packages, not files "
+                "beside it; put the classes it needs into the one file"
+            ) from None
         except Exception as exc:  # any error in the user's file: reported, not raised
-            raise ModelLookupError(
+            raise file_error(
                 f"{path} failed to load: {type(exc).__name__}: {' '.join(str(exc).split())}"
             ) from None
         cached = _FILE_MODULES[digest] = vars(module)
@@ -520,7 +534,12 @@ def _join(prefix: str, *parts: str) -> str:
     that are not bare TOML keys (``cylinder.x_p``) are quoted."""
     out = [prefix] if prefix else []
     for p in parts:
-        out.append(p if _BARE_KEY.match(p) else f'"{p}"')
+        if _BARE_KEY.match(p):
+            out.append(p)
+        elif p.isprintable():
+            out.append(f'"{p}"')
+        else:  # control characters (NUL, newlines) are shown escaped, never raw
+            out.append(json.dumps(p))
     return ".".join(out)
 
 
@@ -579,11 +598,14 @@ class _Reader:
             raise self.error(key, f"got {_kind(value)} {value!r}", "true or false")
         return value
 
-    def integer(self, value: object, key: str, minimum: int) -> int:
+    def integer(self, value: object, key: str, minimum: int, maximum: int | None = None) -> int:
+        expected = f"an integer >= {minimum}" + (
+            f" and <= {maximum:,}" if maximum is not None else ""
+        )
         if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(key, f"got {_kind(value)} {value!r}", f"an integer >= {minimum}")
-        if value < minimum:
-            raise self.error(key, f"got {value}", f"an integer >= {minimum}")
+            raise self.error(key, f"got {_kind(value)} {value!r}", expected)
+        if value < minimum or (maximum is not None and value > maximum):
+            raise self.error(key, f"got {value:,}", expected)
         return value
 
     def number(self, value: object, key: str, *, positive: bool = False) -> float:
@@ -708,10 +730,32 @@ _TOP = (
 _TOP_REQUIRED = ("model", "parameters", "duty_cycle", "report", "simulation")
 
 
+#: The highest filter order a case may ask for (each order adds a state and a derivative;
+#: far beyond what a duty cycle needs, far below what would make a build crawl).
+MAX_FILTER_ORDER = 20
+#: Most points of a swept figure such as the friction curve (each is a simulation point).
+MAX_FIGURE_POINTS = 100_000
+#: The longest case file read [bytes] (cases are kilobytes; tables go into CSV files).
+MAX_CASE_BYTES = 16 * 1024 * 1024
+
+
 def load_case(path: str | Path) -> Case:
     """Read and check the case file at ``path``; raises :class:`CaseError`."""
     path = Path(path)
     r = _Reader(path)
+    if path.exists() and not path.is_file():
+        # A folder, a FIFO or a device (/dev/zero) would block or never end.
+        raise r.error("", "is not a regular file", "the path of a case file (TOML)")
+    try:
+        size = path.stat().st_size
+    except OSError:
+        size = 0
+    if size > MAX_CASE_BYTES:
+        raise r.error(
+            "",
+            f"is {size:,} bytes long (over {MAX_CASE_BYTES:,})",
+            "a case file (TOML); measured duty cycles go into CSV files that the case names",
+        )
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
@@ -725,6 +769,10 @@ def load_case(path: str | Path) -> Case:
     except tomllib.TOMLDecodeError as exc:
         raise r.error(
             "", f"is not valid TOML: {exc}", "TOML syntax (see docs/case-files.md)"
+        ) from None
+    except RecursionError:
+        raise r.error(
+            "", "nests arrays or tables too deeply to be read", "a case file (TOML)"
         ) from None
     r.table(data, "", _TOP, _TOP_REQUIRED)
 
@@ -776,9 +824,7 @@ def _model(r: _Reader, data: object) -> tuple[ModelInfo, tuple[str, ...]]:
     try:
         info = describe_model(name, file)
     except ModelLookupError as exc:
-        raise r.error(
-            "model.file" if "failed to load" in str(exc) else "model.name", str(exc), expected
-        ) from None
+        raise r.error(exc.key, str(exc), expected) from None
     free: tuple[str, ...] = ()
     if "free" in t:
         free = r.variables(t["free"], "model.free", info)
@@ -796,8 +842,12 @@ def _model_file(r: _Reader, value: object) -> Path:
         )
     base = r.path.resolve().parent
     path = (base / rel).resolve()
-    if base not in path.parents:
+    if path != base and base not in path.parents:
         raise r.error("model.file", f"{text!r} leads outside the case file's folder", expected)
+    if path.is_dir():
+        raise r.error("model.file", f"{text!r} is a folder", expected)
+    if path.exists() and not path.is_file():
+        raise r.error("model.file", f"{text!r} is not a regular file", expected)
     if not path.is_file():
         raise r.error("model.file", f"no such file: {path}", expected)
     return path
@@ -1099,7 +1149,7 @@ def _filter(r: _Reader, data: object, key: str) -> FilterSpec:
             f"got {kind!r}{_did_you_mean(str(kind), KINDS)}",
             f"one of {', '.join(KINDS)}",
         ) from None
-    order = r.integer(t["order"], _join(key, "order"), 1)
+    order = r.integer(t["order"], _join(key, "order"), 1, MAX_FILTER_ORDER)
     f_cut = r.quantity(
         t["f_cut"], _join(key, "f_cut"), "Hz", what="a cut-off frequency", positive=True
     )
@@ -1331,6 +1381,6 @@ def _figures(
                 f["v_max"], _join(key, "v_max"), model.variables[velocity].unit, positive=True
             ),
             duration=r.time(f.get("duration", 1.0), _join(key, "duration"), positive=True),
-            points=r.integer(f.get("points", 801), _join(key, "points"), 11),
+            points=r.integer(f.get("points", 801), _join(key, "points"), 11, MAX_FIGURE_POINTS),
         )
     return FigureSpec(duty_vars, valve, pressures, energies, friction)

@@ -247,6 +247,7 @@ def evaluate(case: Case, variants: Sequence[str] | None = None) -> Study:
             raise failed from err
         except Interrupted as err:  # its partial results are this variant's
             err.variant = variant.name
+            err.finished = tuple(runs)  # the variants done before: kept by the caller
             raise
         runs.append(analyse(case, variant, result, build_s, aliases))
     return Study(case, tuple(runs), build_s, MappingProxyType(structure), aliases)

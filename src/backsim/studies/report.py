@@ -218,7 +218,8 @@ def read_folder(folder: str | Path) -> FolderContents:
     FileNotFoundError if the folder holds none of the files it knows."""
     folder = Path(folder)
     if not folder.is_dir():
-        raise FileNotFoundError(f"{folder}: no such folder")
+        what = "is a file, not a folder" if folder.exists() else "no such folder"
+        raise FileNotFoundError(f"{folder}: {what}")
     summary = _json(folder / "summary.json")
     optimum = _json(folder / "optimum.json")
     pareto = _json(folder / "pareto.json")

@@ -148,9 +148,7 @@ def _parse_unit(text: str) -> Any:
     return unit
 
 
-def _product(
-    tokens: list[tuple[str, Any, bool]], i: int, depth: int, text: str
-) -> tuple[Any, int]:
+def _product(tokens: list[tuple[str, Any, bool]], i: int, depth: int, text: str) -> tuple[Any, int]:
     """Factors joined by ``*``, ``.``, ``/`` or nothing from ``tokens[i]`` up to a ``)``
     or the end; each factor a name, ``1`` or a parenthesized product, with an optional
     power. ``/`` divides by the next factor only (``kg/m/s`` is kg m^-1 s^-1)."""

@@ -754,3 +754,109 @@ def test_an_interrupt_after_the_simulations_keeps_every_finished_variant(
     assert (out / "table2" / "timeseries.parquet").is_file()
     assert not (out / "summary.json").exists()
     assert "finished variant(s) table1, table2" in err and "incomplete" in err
+
+
+# -- found by the second probe ---------------------------------------------------------
+
+
+def test_a_lock_file_hard_linked_to_a_file_outside_is_not_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    case = _servo(tmp_path, {r"^output_step = .*$": 'output_step = "10 ms"'})
+    out = tmp_path / "work" / "out"
+    out.mkdir(parents=True)
+    precious = tmp_path / "precious.txt"
+    precious.write_text("precious", encoding="utf-8")
+    os.link(precious, out / ".backsim.lock")
+    code, _, err = _cli(tmp_path, capsys, "run", str(case), "--no-figures")
+    assert code == 0, err
+    assert precious.read_text(encoding="utf-8") == "precious"
+
+
+@pytest.mark.parametrize("record", ["[" * 100_000 + "]" * 100_000, "x" * (2 * 1024 * 1024)])
+def test_a_damaged_record_of_the_folders_files_is_ignored(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], record: str
+) -> None:
+    case = _servo(tmp_path, {r"^output_step = .*$": 'output_step = "10 ms"'})
+    out = tmp_path / "work" / "out"
+    out.mkdir(parents=True)
+    (out / ".backsim-files.json").write_text(record, encoding="utf-8")
+    code, _, err = _cli(tmp_path, capsys, "run", str(case), "--no-figures")
+    assert code == 0, err
+    assert (out / "summary.json").is_file()
+
+
+def test_sweep_parts_linked_outside_are_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    case = _servo(tmp_path, {r"^output_step = .*$": 'output_step = "10 ms"'})
+    out = tmp_path / "work" / "out"
+    out.mkdir(parents=True)
+    (tmp_path / "elsewhere").mkdir()
+    os.symlink(tmp_path / "elsewhere", out / "sweep.parts")
+    code, _, err = _cli(
+        tmp_path, capsys, "sweep", str(case), "--param", "m=40kg:60kg:2", "--workers", "1"
+    )
+    assert code == 2
+    _one_error(err, "sweep.parts", "leads outside the folder")
+    assert not list((tmp_path / "elsewhere").iterdir())
+
+
+def test_sweep_restart_discards_another_sweep(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    case = _servo(tmp_path, {r"^output_step = .*$": 'output_step = "10 ms"'})
+    args = ("sweep", str(case), "--workers", "1", "--quiet")
+    code, _, err = _cli(tmp_path, capsys, *args, "--param", "m=40kg:60kg:2")
+    assert code in (0, 1), err
+    code, _, err = _cli(tmp_path, capsys, *args, "--param", "m=40kg:70kg:3")
+    assert code == 2 and "--restart" in err
+    code, _, err = _cli(tmp_path, capsys, *args, "--param", "m=40kg:70kg:3", "--restart")
+    assert code in (0, 1), err
+    manifest = json.loads((tmp_path / "work" / "out" / "sweep.json").read_text())
+    assert manifest["variants"] == 3
+
+
+def test_a_dotted_key_of_many_parts_is_refused_at_once(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    case = _servo(tmp_path, {r"^m = .*$": "m." + ".".join(["a"] * 40_000) + " = 1"})
+    code, _, err = _cli(tmp_path, capsys, "check", str(case), out=None)
+    assert code == 2
+    _one_error(err, "dotted key of more than 64 parts")
+
+
+@pytest.mark.parametrize(
+    ("extra", "words"),
+    [
+        (("--starts", "1000000000000"), ("--starts", "from 1 to 10,000")),
+        (("--starts", "1000"), ("--starts", "no more starts than --max-evals")),
+        (("--max-evals", "0"), ("--max-evals",)),
+    ],
+)
+def test_optimize_search_sizes_are_bounded(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    extra: tuple[str, ...],
+    words: tuple[str, ...],
+) -> None:
+    case = _servo(tmp_path)
+    code, _, err = _cli(tmp_path, capsys, "optimize", str(case), "--design", "m=40kg:60kg", *extra)
+    assert code == 2
+    _one_error(err, *words)
+
+
+def test_a_csv_with_an_endless_line_is_refused_before_parsing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    case = _servo(
+        tmp_path,
+        {r"^points = \[\[0\.0, 0\.0\].*$": 'csv = "x.csv"\ntime_column = "t"\nvalue_column = "x"'},
+    )
+    with (case.parent / "x.csv").open("wb") as fh:
+        fh.write(b"t,x\n0,0\n1,")
+        fh.write(b"1" * (3 * 1024 * 1024))
+        fh.write(b"\n")
+    code, _, err = _cli(tmp_path, capsys, "check", str(case), out=None)
+    assert code == 2
+    _one_error(err, "duty_cycle.x_p.csv", "longer than 1 MiB")

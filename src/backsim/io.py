@@ -87,6 +87,8 @@ RUN_FILES = frozenset(
 MAX_NAME = 64
 _NAME = re.compile(r"^[A-Za-z0-9_-](?:[A-Za-z0-9_.-]*[A-Za-z0-9_-])?$")
 _LOCK = ".backsim.lock"
+#: The largest record of a folder's files read (a run writes a few kilobytes).
+MAX_RECORD_BYTES = 1024 * 1024
 _FILES = ".backsim-files.json"
 _STAGING = ".staging-"
 
@@ -280,7 +282,8 @@ class OutputFolder:
 
     def _lock(self) -> None:
         path = self.root / _LOCK
-        if path.is_symlink() or (path.exists() and not path.is_file()):
+        hard_linked = path.is_file() and not path.is_symlink() and path.stat().st_nlink > 1
+        if hard_linked or path.is_symlink() or (path.exists() and not path.is_file()):
             # Never write through a link (a crafted folder could aim it at any file).
             if path.is_dir() and not path.is_symlink():
                 raise OutputFolderError(self.root, f"{_LOCK} is a folder; remove it")
@@ -365,9 +368,14 @@ class OutputFolder:
     # -- committing --------------------------------------------------------------------
 
     def _previous(self) -> list[str]:
+        """The files the previous run recorded (backsim's own record; a damaged or
+        oversized one is ignored: then only this run's files are known)."""
+        path = self.root / _FILES
         try:
-            data = json.loads((self.root / _FILES).read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+            if path.stat().st_size > MAX_RECORD_BYTES:
+                return []
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError, RecursionError):
             return []
         files = data.get("files", []) if isinstance(data, dict) else []
         return [f for f in files if isinstance(f, str)]

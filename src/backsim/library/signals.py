@@ -544,6 +544,8 @@ def _blank(row: list[str]) -> bool:
 
 #: Tables with more points than this are taken as sampled data (see :class:`Table`).
 SAMPLED_ABOVE = 1000
+#: The longest line of a CSV table [bytes] (a point is a few dozen bytes).
+MAX_LINE_BYTES = 1 << 20
 #: Most points of an exact table (every point is a restart of the integration).
 MAX_EXACT_POINTS = 100_000
 
@@ -583,10 +585,25 @@ def _check_rows(path: Path) -> None:
             f"about {TABLE_BYTES_PER_POINT} bytes per point, {avail / 1e9:.1f} GB of memory "
             f"available"
         )
-    rows, tail, stopped = 0, b"\n", False
+    rows, tail, stopped, run = 0, b"\n", False, 0  # run: bytes since the last line break
     with path.open("rb") as fh:
         while block := fh.read(1 << 24):
-            rows += block.count(b"\n")
+            breaks = np.flatnonzero(np.frombuffer(block, dtype=np.uint8) == 10)
+            if len(breaks):
+                inner = int(np.diff(breaks).max()) - 1 if len(breaks) > 1 else 0
+                longest = max(run + int(breaks[0]), inner)
+                run = len(block) - int(breaks[-1]) - 1
+            else:
+                run += len(block)
+                longest = run
+            if longest > MAX_LINE_BYTES:
+                # A line the CSV reader would hold whole in memory (a table is short lines).
+                raise TableError(
+                    path,
+                    f"a line after line {rows:,} is longer than {MAX_LINE_BYTES // 2**20} MiB; "
+                    "a table has one short line per point",
+                )
+            rows += len(breaks)
             tail = block[-1:]
             if rows > limit + 1:
                 stopped = True  # enough counted: the rest need not be read

@@ -735,6 +735,8 @@ _TOP_REQUIRED = ("model", "parameters", "duty_cycle", "report", "simulation")
 MAX_FILTER_ORDER = 20
 #: Most points of a swept figure such as the friction curve (each is a simulation point).
 MAX_FIGURE_POINTS = 100_000
+#: A key of 64 dotted parts or more (``a.b.c...``): refused before TOML parsing.
+_LONG_DOTTED_KEY = re.compile(r"(?:[A-Za-z0-9_-]+[ \t]*\.[ \t]*){64}")
 #: The longest case file read [bytes] (cases are kilobytes; tables go into CSV files).
 MAX_CASE_BYTES = 16 * 1024 * 1024
 
@@ -762,6 +764,14 @@ def load_case(path: str | Path) -> Case:
         raise r.error("", "no such file", "the path of a case file (TOML)") from None
     except OSError as exc:
         raise r.error("", f"cannot be read ({exc.strerror or exc})", "a readable file") from None
+    text = raw.decode("utf-8", errors="replace")
+    if _LONG_DOTTED_KEY.search(text):
+        # TOML readers take time quadratic in a key's parts; no case needs 64 levels.
+        raise r.error(
+            "",
+            "has a dotted key of more than 64 parts",
+            "a case file (TOML) as described in docs/case-files.md",
+        )
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError as exc:

@@ -85,6 +85,9 @@ __all__ = [
     "settings_from_case",
 ]
 
+#: Bounds on the search's size (a guard against a typo: each evaluation is a simulation).
+MAX_STARTS = 10_000
+MAX_EVALS = 1_000_000
 #: The file whose presence says that an optimize folder is complete.
 OPTIMUM = "optimum.json"
 
@@ -456,7 +459,23 @@ def settings_from_case(case: Case, **overrides: Any) -> Settings:
             "at least one --design NAME=LOW:HIGH or a [study.optimize] design table",
         )
     values.setdefault("objective", parse_figure(case, "energy_in"))
-    return Settings(**values)
+    settings = Settings(**values)
+    for name, value, top in (
+        ("starts", settings.starts, MAX_STARTS),
+        ("max_evals", settings.max_evals, MAX_EVALS),
+    ):
+        given = overrides.get(name) is not None
+        key = f"--{name.replace('_', '-')}" if given else f"study.optimize.{name}"
+        if not 1 <= value <= top:
+            raise r.error(key, f"got {value:,}", f"an integer from 1 to {top:,}")
+    if settings.starts > settings.max_evals:
+        # Each start needs at least one simulation of the budget max_evals.
+        raise r.error(
+            "--starts" if overrides.get("starts") is not None else "study.optimize.starts",
+            f"{settings.starts:,} starts for {settings.max_evals:,} simulations in all",
+            "no more starts than --max-evals (each start simulates at least once)",
+        )
+    return settings
 
 
 def _method(case: Case, value: object, key: str) -> str:

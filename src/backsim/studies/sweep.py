@@ -80,7 +80,7 @@ import numpy as np
 
 from backsim import __version__, interrupts
 from backsim.compiler.errors import BuildError
-from backsim.io import OutputFolderError
+from backsim.io import OutputFolderError, inside
 from backsim.model.variables import Domain
 from backsim.simulate.errors import ParameterDomainError, SimulationError
 from backsim.studies.case import Case, CaseError, ModelParameter, convert, load_case, same_dimension
@@ -1187,6 +1187,8 @@ _IDENTITY = (
 
 def _prepare(out: Path, manifest: dict[str, Any], restart: bool, case_path: Path) -> None:
     """Check ``out`` holds nothing or the same sweep (or clear it with ``restart``)."""
+    for name in (MANIFEST, PARTS, TABLE):
+        inside(out, name)  # a link that leads out of --out is refused, never followed
     path = out / MANIFEST
     parts = out / PARTS
     if restart:
@@ -1445,6 +1447,7 @@ def _command(args: argparse.Namespace) -> int:
                 jit=False if args.no_jit else None,
                 chunk_size=args.chunk,
                 timeout_s=args.timeout if args.timeout > 0 else None,
+                restart=args.restart,
                 progress=not args.quiet,
             )
         except KeyboardInterrupt as err:  # Ctrl-C, SIGTERM (interrupts.Interrupted)

@@ -860,3 +860,18 @@ def test_a_csv_with_an_endless_line_is_refused_before_parsing(
     code, _, err = _cli(tmp_path, capsys, "check", str(case), out=None)
     assert code == 2
     _one_error(err, "duty_cycle.x_p.csv", "longer than 1 MiB")
+
+
+def test_a_variant_folder_linked_outside_is_refused_before_the_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    case = _servo(tmp_path)
+    out = tmp_path / "work" / "out"
+    out.mkdir(parents=True)
+    (tmp_path / "elsewhere").mkdir()
+    os.symlink(tmp_path / "elsewhere", out / "table2")
+    (out / ".summary.json.x.tmp").mkdir()  # a folder with a temporary file's name
+    code, stdout, err = _cli(tmp_path, capsys, "compare", str(case), "--no-figures")
+    assert code == 2
+    _one_error(err, "table2", "leads outside the folder")
+    assert stdout == "" and not list((tmp_path / "elsewhere").iterdir())

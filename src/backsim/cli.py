@@ -169,6 +169,7 @@ def _run(args: argparse.Namespace) -> int:
     with OutputFolder(args.out, marker=SUMMARY) as folder:
         case = load_case(args.case)
         variant = case.variant(args.variant) if args.variant is not None else case.baseline
+        folder.final(variant.name)  # its folder must lie under --out: checked before the run
         done: list[VariantRun] = []
         with _notes(), _keep_partial(folder, done):
             study = evaluate(case, [variant.name])
@@ -187,6 +188,8 @@ def _compare(args: argparse.Namespace) -> int:
 
     with OutputFolder(args.out, marker=SUMMARY) as folder:
         case = load_case(args.case)
+        for v in case.variants:  # their folders must lie under --out: checked before the runs
+            folder.final(v.name)
         done: list[VariantRun] = []
         with _notes(), _keep_partial(folder, done):
             study = evaluate(case)

@@ -323,7 +323,7 @@ class OutputFolder:
                 shutil.rmtree(p, ignore_errors=True)
         mine = (*OUTPUT_FILES, _FILES)
         for p in self.root.glob(".*.tmp"):
-            if any(p.name.startswith(f".{n}.") for n in mine) and not p.is_symlink():
+            if any(p.name.startswith(f".{n}.") for n in mine) and p.is_file():
                 p.unlink(missing_ok=True)
         for rel in self._previous():
             folder = self.root / rel.split("/")[0]

@@ -438,3 +438,39 @@ def test_optimize_keeps_its_evaluations_and_reuses_them(
     assert evaluated >= len(first)
     optimum = json.loads((out / "optimum.json").read_text(encoding="utf-8"))
     assert optimum["evaluations"] == evaluated
+
+
+_EARLY = (
+    "import os, signal, sys, time\n"
+    "if sys.argv[1:] == ['ignore']:\n"
+    "    signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
+    "import backsim\n"
+    "os.kill(os.getpid(), signal.SIGINT)\n"
+    "time.sleep(0.5)\n"
+    "print('alive')\n"
+)
+
+
+@pytest.mark.parametrize(
+    ("script", "args", "code", "words"),
+    [
+        ("backsim", [], 130, "interrupted by SIGINT while starting"),
+        ("someone_elses_tool", [], None, "KeyboardInterrupt"),
+        ("backsim", ["ignore"], 0, "alive"),
+    ],
+)
+def test_a_signal_while_the_command_starts(
+    tmp_path: Path, script: str, args: list[str], code: int | None, words: str
+) -> None:
+    # The console script's start (imports) is guarded; a library user importing
+    # backsim keeps Python's behaviour, and a caller that ignores SIGINT keeps that.
+    path = tmp_path / script
+    path.write_text(_EARLY, encoding="utf-8")
+    done = subprocess.run(
+        [sys.executable, str(path), *args], capture_output=True, text=True, timeout=120
+    )
+    if code is None:
+        assert done.returncode not in (0, 130) and words in done.stderr
+    else:
+        assert done.returncode == code, done.stderr
+        assert words in done.stdout + done.stderr and "Traceback" not in done.stderr

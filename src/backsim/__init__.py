@@ -5,6 +5,8 @@ derives the inverse model and computes what the drive must do (paper: "Backward
 simulation - A tool for designing more efficient mechatronic systems").
 """
 
+# First: the console command's start is guarded against Ctrl-C (see guard_start).
+from backsim import interrupts as _interrupts  # noqa: F401
 from backsim.model import (
     FRACTION,
     NON_NEGATIVE,

@@ -39,6 +39,7 @@ __all__ = [
     "deferred",
     "die_with_parent",
     "exit_code",
+    "guard_start",
     "handling",
     "received",
     "starting_workers",
@@ -291,3 +292,42 @@ def stop_pool(pool: Any) -> None:
         with contextlib.suppress(OSError, ValueError, AttributeError):
             proc.terminate()
     pool.shutdown(wait=True, cancel_futures=True)
+
+
+# -- the console command's start ---------------------------------------------------------
+
+
+def _stop_while_starting(signum: int, frame: object) -> None:
+    """Before :func:`handling` takes over: nothing is open or written yet, so end at once
+    with one line and the usual exit code (not an import's KeyboardInterrupt traceback)."""
+    name = signal.Signals(signum).name
+    with contextlib.suppress(OSError):
+        os.write(
+            2, f"backsim: interrupted by {name} while starting; nothing was written\n".encode()
+        )
+    os._exit(128 + signum)
+
+
+def guard_start() -> bool:
+    """Install :func:`_stop_while_starting` for SIGINT and SIGTERM if this process is the
+    ``backsim`` command (``sys.argv[0]`` is the console script, or ``-m`` while ``python
+    -m backsim.cli`` imports the package) and the signals have their default handling
+    (a caller that ignores them, ``cmd &`` in a script, keeps that). Returns whether it
+    did. Called once when backsim is imported; libraries importing backsim are left alone.
+    """
+    argv0 = os.path.basename(sys.argv[0]) if sys.argv else ""
+    orig = list(getattr(sys, "orig_argv", []))
+    module = orig[orig.index("-m") + 1] if "-m" in orig[:-1] else ""
+    command = argv0 == "backsim" or (argv0 == "-m" and module.split(".")[0] == "backsim")
+    if not command or not _main_thread():
+        return False
+    defaults = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
+    installed = False
+    for signum, default in defaults.items():
+        if signal.getsignal(signum) is default:
+            signal.signal(signum, _stop_while_starting)
+            installed = True
+    return installed
+
+
+guard_start()

@@ -26,6 +26,10 @@ from backsim.units import UnitError, parse_quantity
 
 SERVO = Path(__file__).resolve().parents[1] / "examples" / "servo_hydraulic" / "case.toml"
 HANG_GUARD_S = 120
+#: The servo case's position reference read from ``x.csv`` beside the case instead.
+CSV_DUTY_CYCLE = {
+    r"^points = \[\[0\.0, 0\.0\].*$": 'csv = "x.csv"\ntime_column = "t"\nvalue_column = "x"'
+}
 
 
 class _Hang(BaseException):
@@ -500,10 +504,7 @@ def test_a_table_larger_than_memory_is_refused_before_reading(
     from backsim.library import signals
 
     monkeypatch.setattr(signals, "MAX_TABLE_POINTS", 1000)
-    case = _servo(
-        tmp_path,
-        {r"^points = \[\[0\.0, 0\.0\].*$": 'csv = "x.csv"\ntime_column = "t"\nvalue_column = "x"'},
-    )
+    case = _servo(tmp_path, CSV_DUTY_CYCLE)
     rows = "\n".join(f"{i * 1e-3:.6f},0.0" for i in range(5000))
     (case.parent / "x.csv").write_text(f"t,x\n{rows}\n", encoding="utf-8")
     code, _, err = _cli(tmp_path, capsys, "check", str(case), out=None)
@@ -648,10 +649,7 @@ def test_a_case_file_that_is_not_a_regular_file_is_refused(
 def test_a_csv_duty_cycle_that_is_not_a_regular_file_is_refused(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], kind: str
 ) -> None:
-    case = _servo(
-        tmp_path,
-        {r"^points = \[\[0\.0, 0\.0\].*$": 'csv = "x.csv"\ntime_column = "t"\nvalue_column = "x"'},
-    )
+    case = _servo(tmp_path, CSV_DUTY_CYCLE)
     if kind == "fifo":
         _fifo(case.parent / "x.csv")
     else:
@@ -849,10 +847,7 @@ def test_optimize_search_sizes_are_bounded(
 def test_a_csv_with_an_endless_line_is_refused_before_parsing(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    case = _servo(
-        tmp_path,
-        {r"^points = \[\[0\.0, 0\.0\].*$": 'csv = "x.csv"\ntime_column = "t"\nvalue_column = "x"'},
-    )
+    case = _servo(tmp_path, CSV_DUTY_CYCLE)
     with (case.parent / "x.csv").open("wb") as fh:
         fh.write(b"t,x\n0,0\n1,")
         fh.write(b"1" * (3 * 1024 * 1024))

@@ -343,6 +343,17 @@ def test_compare_stops_at_once_keeping_the_partial_results(
 # -- sweep ---------------------------------------------------------------------------------
 
 
+def start_with_workers(
+    tmp_path: Path, commands: list[Command], argv: list[str], what: str, ready: Any
+) -> tuple[Command, list[Any]]:
+    """``backsim ARGV --workers 2`` started and waited for until ``ready()`` (``what``
+    it waits for); returns the command and its worker processes."""
+    cmd = Command(tmp_path / "first", [*argv, "--workers", "2"])
+    commands.append(cmd)
+    wait_for(what, ready, cmd)
+    return cmd, [p for p in cmd.processes() if "spawn_main" in cmdline(p)]
+
+
 def part_ids(out: Path) -> list[str]:
     ids: list[str] = []
     for p in sorted((out / "sweep.parts").glob("part-*.parquet")):
@@ -358,10 +369,13 @@ def test_sweep_stops_its_workers_and_resumes(
     case = servo_copy(tmp_path, "2 ms")
     out = tmp_path / "out"
     argv = ["sweep", str(case), *SWEEP, "--out", str(out)]
-    cmd = Command(tmp_path / "first", [*argv, "--workers", "2"])
-    commands.append(cmd)
-    wait_for("a finished variant", lambda: any((out / "sweep.parts").glob("part-*")), cmd)
-    workers = [p for p in cmd.processes() if "spawn_main" in cmdline(p)]
+    cmd, workers = start_with_workers(
+        tmp_path,
+        commands,
+        argv,
+        "a finished variant",
+        lambda: any((out / "sweep.parts").glob("part-*")),
+    )
     assert len(workers) >= 2, [cmdline(p) for p in cmd.processes()]
     rc, procs = interrupt(cmd, sig)
     assert procs >= set(workers)
@@ -412,10 +426,9 @@ def test_optimize_keeps_its_evaluations_and_reuses_them(
     case = servo_copy(tmp_path, "2 ms")
     out = tmp_path / "out"
     argv = ["optimize", str(case), *OPTIMIZE, "--out", str(out)]
-    cmd = Command(tmp_path / "first", [*argv, "--workers", "2"])
-    commands.append(cmd)
-    wait_for("a simulated design", lambda: bool(journal(out)), cmd)
-    workers = [p for p in cmd.processes() if "spawn_main" in cmdline(p)]
+    cmd, workers = start_with_workers(
+        tmp_path, commands, argv, "a simulated design", lambda: bool(journal(out))
+    )
     assert len(workers) == 2, [cmdline(p) for p in cmd.processes()]
     rc, _ = interrupt(cmd, sig)
     check_exit(cmd, sig, rc, "simulated designs are kept in")

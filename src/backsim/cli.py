@@ -35,7 +35,7 @@ from backsim.model.component import ModelError
 from backsim.simulate.errors import SimulationError
 from backsim.studies.case import Case, CaseError, convert, load_case, same_dimension
 from backsim.studies.evaluate import Study, VariantRun
-from backsim.studies.outputs import json_text, result_frame, write_csv, write_parquet, write_png
+from backsim.studies.outputs import json_text, write_csv, write_parquet, write_png
 
 __all__ = ["main"]
 
@@ -470,12 +470,8 @@ def _keep_partial(folder: OutputFolder, done: Sequence[VariantRun] = ()) -> Iter
             )
         partial = err.partial
         if partial is not None and len(partial.time) and not done:  # type: ignore[attr-defined]
-            frame = result_frame(partial)
             name = err.variant or "run"
-            path = folder.write(
-                f"{name}/partial_timeseries.csv",
-                lambda tmp: frame.to_csv(tmp, index=False, float_format="%.10g"),
-            )
+            path = write_csv(partial, folder, f"{name}/partial_timeseries.csv")
             t_end = partial.time[-1]  # type: ignore[attr-defined]
             kept.append(f"the results of variant {name!r} up to t = {t_end:.6g} s ({path})")
         if kept:
@@ -491,11 +487,7 @@ def _keep_partial(folder: OutputFolder, done: Sequence[VariantRun] = ()) -> Iter
         partial = err.partial
         name = getattr(err, "variant", "run")
         if partial is not None and len(partial.time):
-            frame = result_frame(partial)
-            path = folder.write_now(
-                f"{name}/partial_timeseries.csv",
-                lambda tmp: frame.to_csv(tmp, index=False, float_format="%.10g"),
-            )
+            path = write_csv(partial, folder, f"{name}/partial_timeseries.csv", now=True)
             raise SimulationError(
                 f"{err} The results up to t = {partial.time[-1]:.6g} s are in {path}.",
                 time=err.time,

@@ -48,6 +48,7 @@ __all__ = [
     "inside",
     "is_output_file",
     "name_problem",
+    "prepare_folder",
 ]
 
 #: Names of the files and folders backsim writes at the top of an output folder; no
@@ -163,6 +164,28 @@ def inside(root: Path, relative: str | Path) -> Path:
     return path
 
 
+def prepare_folder(root: Path) -> bool:
+    """Check that ``root`` can be an output folder and create it; returns whether it was
+    created. Raises :class:`OutputFolderError` for an empty name, a dangling link, a
+    file, or a folder that cannot be created or written."""
+    if not str(root).strip():
+        raise OutputFolderError(root, "an empty name; name a folder")
+    if root.is_symlink() and not root.exists():
+        raise OutputFolderError(root, "is a link to nothing; name a folder")
+    if root.exists() and not root.is_dir():
+        raise OutputFolderError(root, "is a file, not a folder; name a folder")
+    created = not root.exists()
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputFolderError(
+            root, f"cannot be created ({err.strerror or err}); name a writable folder"
+        ) from None
+    if not os.access(root, os.W_OK | os.X_OK):
+        raise OutputFolderError(root, "is not writable; name a writable folder")
+    return created
+
+
 def _umask() -> int:
     # os.umask can only be read by setting it; set it back at once (single call site).
     mask = os.umask(0o022)
@@ -237,25 +260,10 @@ class OutputFolder:
 
     def open(self) -> None:
         """Check, create and lock the folder; clean what killed runs left behind."""
-        root = self.root
-        if not str(root).strip():
-            raise OutputFolderError(root, "an empty name; name a folder")
-        if root.is_symlink() and not root.exists():
-            raise OutputFolderError(root, "is a link to nothing; name a folder")
-        if root.exists() and not root.is_dir():
-            raise OutputFolderError(root, "is a file, not a folder; name a folder")
-        self._created = not root.exists()
-        try:
-            root.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            raise OutputFolderError(
-                root, f"cannot be created ({err.strerror or err}); name a writable folder"
-            ) from None
-        if not os.access(root, os.W_OK | os.X_OK):
-            raise OutputFolderError(root, "is not writable; name a writable folder")
+        self._created = prepare_folder(self.root)
         self._lock()
         self._clean_stale()
-        self._staging = Path(tempfile.mkdtemp(prefix=_STAGING, dir=root))
+        self._staging = Path(tempfile.mkdtemp(prefix=_STAGING, dir=self.root))
 
     def close(self) -> None:
         """Discard the staging folder (if not committed) and release the lock; a folder

@@ -52,10 +52,12 @@ def result_frame(result: Any) -> Any:
     return pd.DataFrame(dict(zip(header, columns, strict=True)))
 
 
-def write_csv(result: Any, folder: OutputFolder, relative: str) -> Path:
-    """Stage the time series of ``result`` as CSV at ``relative`` in ``folder``."""
+def write_csv(result: Any, folder: OutputFolder, relative: str, *, now: bool = False) -> Path:
+    """Stage the time series of ``result`` as CSV at ``relative`` in ``folder`` (with
+    ``now``, write it into the folder at once: partial results of a failed run)."""
     frame = result_frame(result)
-    return folder.write(relative, lambda tmp: frame.to_csv(tmp, index=False, float_format="%.10g"))
+    write = folder.write_now if now else folder.write
+    return write(relative, lambda tmp: frame.to_csv(tmp, index=False, float_format="%.10g"))
 
 
 def write_parquet(run: Any, folder: OutputFolder, relative: str) -> Path:

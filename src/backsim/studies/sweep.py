@@ -80,7 +80,7 @@ import numpy as np
 
 from backsim import __version__, interrupts
 from backsim.compiler.errors import BuildError
-from backsim.io import OutputFolderError, inside
+from backsim.io import inside, prepare_folder
 from backsim.model.variables import Domain
 from backsim.simulate.errors import ParameterDomainError, SimulationError
 from backsim.studies.case import Case, CaseError, ModelParameter, convert, load_case, same_dimension
@@ -1098,14 +1098,7 @@ def run_sweep(
 @contextmanager
 def _locked(out: Path, case_path: Path) -> Iterator[None]:
     """Hold ``out/sweep.lock`` (an advisory lock, POSIX only): one sweep per folder."""
-    if out.exists() and not out.is_dir():
-        raise OutputFolderError(out, "is a file, not a folder; name a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise OutputFolderError(
-            out, f"cannot be created ({err.strerror or err}); name a writable folder"
-        ) from None
+    prepare_folder(out)
     try:
         import fcntl
     except ImportError:  # Windows: no lock

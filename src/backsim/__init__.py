@@ -7,6 +7,7 @@ simulation - A tool for designing more efficient mechatronic systems").
 
 # First: the console command's start is guarded against Ctrl-C (see guard_start).
 from backsim import interrupts as _interrupts  # noqa: F401
+from backsim.errors import BacksimError, BacksimWarning
 from backsim.model import (
     FRACTION,
     NON_NEGATIVE,
@@ -48,6 +49,8 @@ from backsim.simulate import NotInvertibleError, Result, SimulationError, Simula
 __version__ = "0.1.0"
 
 __all__ = [
+    "BacksimError",
+    "BacksimWarning",
     "Component",
     "Connector",
     "Domain",

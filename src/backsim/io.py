@@ -40,6 +40,8 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from types import TracebackType
 
+from backsim.errors import BacksimError
+
 __all__ = [
     "OUTPUT_FILES",
     "OutputFolder",
@@ -94,7 +96,7 @@ _FILES = ".backsim-files.json"
 _STAGING = ".staging-"
 
 
-class OutputFolderError(OSError):
+class OutputFolderError(BacksimError, OSError):
     """The output folder cannot be used: it is a file, not writable, or busy.
 
     ``path`` is the folder; the message says what to do.

@@ -25,6 +25,8 @@ import math
 import re
 from typing import Any
 
+from backsim.errors import BacksimError
+
 __all__ = [
     "MAX_POWER",
     "UnitError",
@@ -51,7 +53,7 @@ _TOKEN = re.compile(
 )
 
 
-class UnitError(ValueError):
+class UnitError(BacksimError, ValueError):
     """A unit or quantity string outside the grammar, or a unit pint does not know.
 
     ``text`` is the string as given; the message says what is wrong and what is meant.

@@ -5,6 +5,8 @@ from __future__ import annotations
 import traceback
 from pathlib import Path
 
+from backsim.errors import BacksimError
+
 _PACKAGE = Path(__file__).resolve().parents[1]
 
 __all__ = [
@@ -17,7 +19,7 @@ __all__ = [
 ]
 
 
-class BuildError(ValueError):
+class BuildError(BacksimError, ValueError):
     """The model cannot be compiled; the message says where and what to do."""
 
     def __init__(

@@ -17,6 +17,7 @@ import casadi as ca
 
 from backsim.compiler.errors import BuildError
 from backsim.compiler.ir import ReducedModel
+from backsim.errors import BacksimWarning
 
 __all__ = ["NonSmoothWarning", "NonSmoothError", "check_smoothness", "Finding"]
 
@@ -33,7 +34,7 @@ _REPLACEMENT = {
 }
 
 
-class NonSmoothWarning(UserWarning):
+class NonSmoothWarning(BacksimWarning):
     """A kink on the differentiation path: the freed input jumps at the switch."""
 
 

@@ -45,6 +45,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from backsim.errors import BacksimError
 from backsim.library.filters import (
     HALF_POWER,
     LowPassDesign,
@@ -504,7 +505,7 @@ class Ramp(Signal):
 # -- tables from CSV files -------------------------------------------------------------
 
 
-class TableError(ValueError):
+class TableError(BacksimError, ValueError):
     """A CSV table that cannot be used; the message names the file (and line or column)."""
 
     def __init__(

@@ -14,8 +14,9 @@ from __future__ import annotations
 from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
+from backsim.errors import BacksimError
 from backsim.model.expr import Equation
-from backsim.model.variables import Domain, Parameter, Variable, _check_name
+from backsim.model.variables import Domain, Parameter, Variable, check_name
 
 if TYPE_CHECKING:
     from backsim.model.signal import Signal
@@ -23,7 +24,7 @@ if TYPE_CHECKING:
 __all__ = ["Component", "Connector", "ModelError"]
 
 
-class ModelError(ValueError):
+class ModelError(BacksimError, ValueError):
     """A mistake in how a model is written (names the component and what to do)."""
 
 
@@ -42,7 +43,7 @@ class Component:
     """
 
     def __init__(self, name: str, description: str = ""):
-        _check_name(name)
+        check_name(name)
         self.name = name
         self.description = description
         self.parent: Component | None = None

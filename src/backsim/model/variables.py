@@ -345,7 +345,7 @@ def _default_nominal(start: float) -> float:
     return abs(start) if start != 0 else 1.0
 
 
-def _check_name(name: str) -> None:
+def check_name(name: str) -> None:
     if not isinstance(name, str) or not name.isidentifier():
         raise ValueError(f"{name!r} is not a valid name: use letters, digits and underscores")
     if name.startswith("__"):
@@ -353,6 +353,6 @@ def _check_name(name: str) -> None:
 
 
 def _check_quantity_name(name: str) -> None:
-    _check_name(name)
+    check_name(name)
     if name == "time":
         raise ValueError("'time' is reserved for simulation time (backsim.time): rename it")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from backsim.errors import BacksimError
+
 __all__ = [
     "SimulationError",
     "ParameterDomainError",
@@ -11,7 +13,7 @@ __all__ = [
 ]
 
 
-class SimulationError(RuntimeError):
+class SimulationError(BacksimError, RuntimeError):
     """The simulation failed; ``partial`` holds the result up to the failure (or None)."""
 
     def __init__(self, message: str, *, time: float | None = None, partial: object = None):

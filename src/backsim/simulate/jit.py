@@ -21,6 +21,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from backsim.errors import BacksimError
+
 __all__ = [
     "compiler",
     "cache_folder",
@@ -33,7 +35,7 @@ __all__ = [
 _FLAGS = ("-O1", "-shared", "-fPIC", "-fno-math-errno")
 
 
-class JitError(RuntimeError):
+class JitError(BacksimError, RuntimeError):
     """The C compiler failed on generated code (the simulator then falls back)."""
 
 

@@ -21,6 +21,7 @@ from backsim.compiler import Compilation, reselect_states
 from backsim.compiler.blt import PivotProofs, failed_proofs, pivot_proofs
 from backsim.compiler.codegen import CompiledModel
 from backsim.compiler.errors import BuildError, internal_error_text, raised_outside
+from backsim.errors import BacksimWarning
 from backsim.interrupts import Interrupted
 from backsim.resources import available_memory, format_bytes
 from backsim.simulate import native
@@ -47,7 +48,7 @@ class _Machine:
         self.loose: Integrator | None = None
 
 
-class JitNote(UserWarning):
+class JitNote(BacksimWarning):
     """Compiled code was asked for but is not used (no compiler, or it failed)."""
 
 

@@ -24,11 +24,12 @@ import math
 import re
 import tomllib
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from backsim.errors import BacksimError
 from backsim.io import name_problem
 from backsim.library.filters import KINDS, canonical_kind
 from backsim.library.signals import Constant, Filter, PiecewiseLinear, Step, Sum, Table
@@ -49,6 +50,7 @@ from backsim.units import (
 
 __all__ = [
     "MODELS",
+    "Reader",
     "Case",
     "CaseError",
     "DutyCycleSignal",
@@ -78,7 +80,7 @@ MODELS: Mapping[str, str] = MappingProxyType(
 )
 
 
-class CaseError(ValueError):
+class CaseError(BacksimError, ValueError):
     """A case file that cannot be used.
 
     ``path`` is the file, ``key`` the dotted path of the offending entry (empty for the
@@ -215,7 +217,7 @@ def describe_model(name: str, file: str | Path | None = None) -> ModelInfo:
     )
 
 
-class ModelLookupError(LookupError):
+class ModelLookupError(BacksimError, LookupError):
     """A model name or model file that does not lead to a Component class; ``key`` is
     the case file's key at fault (``model.name`` or ``model.file``)."""
 
@@ -454,6 +456,9 @@ class Case:
     report: ReportSpec
     figures: FigureSpec
     simulation: SimulationSpec
+    #: The ``[study.NAME]`` tables as read from the file (TOML values), by NAME; read
+    #: once here, checked by the study type named NAME (see :mod:`backsim.studies.study`).
+    studies: Mapping[str, Mapping[str, Any]] = field(default_factory=lambda: MappingProxyType({}))
 
     def variant(self, name: str) -> Variant:
         """The variant called ``name``, or a CaseError listing the variants."""
@@ -555,7 +560,7 @@ def _kind(value: object) -> str:
 
 
 @dataclass(frozen=True)
-class _Reader:
+class Reader:
     """Typed access to the parsed TOML, raising CaseErrors that name file and key."""
 
     path: Path
@@ -744,7 +749,7 @@ MAX_CASE_BYTES = 16 * 1024 * 1024
 def load_case(path: str | Path) -> Case:
     """Read and check the case file at ``path``; raises :class:`CaseError`."""
     path = Path(path)
-    r = _Reader(path)
+    r = Reader(path)
     if path.exists() and not path.is_file():
         # A folder, a FIFO or a device (/dev/zero) would block or never end.
         raise r.error("", "is not a regular file", "the path of a case file (TOML)")
@@ -796,6 +801,9 @@ def load_case(path: str | Path) -> Case:
     limits = _limits(r, data.get("limits", {}), model, variants)
     report = _report(r, data["report"], model, variants, free)
     figures = _figures(r, data.get("figures"), model, duty, report)
+    studies = r.table(data.get("study", {}), "study", None)
+    for name, table in studies.items():
+        r.table(table, _join("study", name), None)
     return Case(
         path=path,
         title=r.text(data["title"], "title") if "title" in data else path.stem,
@@ -810,10 +818,11 @@ def load_case(path: str | Path) -> Case:
         report=report,
         figures=figures,
         simulation=sim,
+        studies=MappingProxyType({k: MappingProxyType(dict(v)) for k, v in studies.items()}),
     )
 
 
-def _model(r: _Reader, data: object) -> tuple[ModelInfo, tuple[str, ...]]:
+def _model(r: Reader, data: object) -> tuple[ModelInfo, tuple[str, ...]]:
     t = r.table(data, "model", ("name", "file", "free"), ("name",))
     expected = (
         f"a registered model ({', '.join(MODELS)}), or the name of a Component class in "
@@ -841,7 +850,7 @@ def _model(r: _Reader, data: object) -> tuple[ModelInfo, tuple[str, ...]]:
     return info, free
 
 
-def _model_file(r: _Reader, value: object) -> Path:
+def _model_file(r: Reader, value: object) -> Path:
     """``model.file``: a ``.py`` file given relative to the case file, inside its folder."""
     expected = 'a Python file relative to the case file, such as "drive.py" or "models/drive.py"'
     text = r.text(value, "model.file", expected)
@@ -863,7 +872,7 @@ def _model_file(r: _Reader, value: object) -> Path:
     return path
 
 
-def _simulation(r: _Reader, data: object) -> SimulationSpec:
+def _simulation(r: Reader, data: object) -> SimulationSpec:
     allowed = ("t_start", "t_end", "output_step", "rtol", "atol", "init")
     t = r.table(data, "simulation", allowed, ("t_end",))
     t_start = r.time(t.get("t_start", 0.0), "simulation.t_start")
@@ -906,11 +915,11 @@ def _simulation(r: _Reader, data: object) -> SimulationSpec:
     return SimulationSpec(t_end, t_start, step, rtol, atol, init)
 
 
-def _parameter_value(r: _Reader, value: object, key: str, par: ModelParameter) -> float:
+def _parameter_value(r: Reader, value: object, key: str, par: ModelParameter) -> float:
     return r.quantity(value, key, par.unit, what=f"parameter {par.name} [{par.unit}]")
 
 
-def _parameters(r: _Reader, data: object, model: ModelInfo) -> dict[str, float]:
+def _parameters(r: Reader, data: object, model: ModelInfo) -> dict[str, float]:
     t = r.table(data, "parameters", None)
     values = {}
     for name, value in t.items():
@@ -930,7 +939,7 @@ _VARIANT_META = ("label", "description")
 
 
 def _variants(
-    r: _Reader, data: object, base: dict[str, float], model: ModelInfo
+    r: Reader, data: object, base: dict[str, float], model: ModelInfo
 ) -> tuple[Variant, ...]:
     if data is None:
         data = {"default": {}}
@@ -991,7 +1000,7 @@ def _variants(
     return tuple(variants)
 
 
-def _check_domains(r: _Reader, variants: list[Variant], model: ModelInfo) -> None:
+def _check_domains(r: Reader, variants: list[Variant], model: ModelInfo) -> None:
     """Every variant's values inside the domains the model declares, checked before any
     simulation; the error names the key the value came from (the variant's entry, or
     [parameters] where the variant keeps the common value)."""
@@ -1028,7 +1037,7 @@ _SIGNAL_KEYS = (
 )
 
 
-def _duty_cycle(r: _Reader, data: object, model: ModelInfo) -> tuple[DutyCycleSignal, ...]:
+def _duty_cycle(r: Reader, data: object, model: ModelInfo) -> tuple[DutyCycleSignal, ...]:
     t = r.table(data, "duty_cycle", None, what="a table of reference signals")
     if not t:
         raise r.error(
@@ -1037,7 +1046,7 @@ def _duty_cycle(r: _Reader, data: object, model: ModelInfo) -> tuple[DutyCycleSi
     return tuple(_signal(r, var, body, model) for var, body in t.items())
 
 
-def _signal(r: _Reader, var: str, body: object, model: ModelInfo) -> DutyCycleSignal:
+def _signal(r: Reader, var: str, body: object, model: ModelInfo) -> DutyCycleSignal:
     key = _join("duty_cycle", var)
     r.known_variable(var, key, model)
     b = r.table(body, key, _SIGNAL_KEYS)
@@ -1089,7 +1098,7 @@ def _signal(r: _Reader, var: str, body: object, model: ModelInfo) -> DutyCycleSi
 
 
 def _pairs(
-    r: _Reader, data: object, key: str, value: Callable[[object, str], float], source: str
+    r: Reader, data: object, key: str, value: Callable[[object, str], float], source: str
 ) -> tuple[tuple[float, ...], tuple[float, ...]]:
     shape = "an array of [time, value] pairs, times strictly increasing"
     if not isinstance(data, list) or not data:
@@ -1113,7 +1122,7 @@ def _pairs(
 
 
 def _csv(
-    r: _Reader, b: dict[str, Any], key: str, model_unit: str, unit: str, sampled: bool | None
+    r: Reader, b: dict[str, Any], key: str, model_unit: str, unit: str, sampled: bool | None
 ) -> tuple[Path, str, tuple[float, ...], tuple[float, ...]]:
     from backsim.library.signals import TableError, TableTooLarge
 
@@ -1148,7 +1157,7 @@ def _csv(
     return path, table.column, table.times, values
 
 
-def _filter(r: _Reader, data: object, key: str) -> FilterSpec:
+def _filter(r: Reader, data: object, key: str) -> FilterSpec:
     t = r.table(data, key, ("kind", "order", "f_cut", "normalized"), ("order", "f_cut"))
     kind = t.get("kind", "CriticalDamping")
     try:
@@ -1168,7 +1177,7 @@ def _filter(r: _Reader, data: object, key: str) -> FilterSpec:
 
 
 def _check_free(
-    r: _Reader, free: tuple[str, ...], duty: tuple[DutyCycleSignal, ...], model: ModelInfo
+    r: Reader, free: tuple[str, ...], duty: tuple[DutyCycleSignal, ...], model: ModelInfo
 ) -> None:
     prescribed = {s.variable for s in duty}
     for i, name in enumerate(free):
@@ -1195,7 +1204,7 @@ def _check_free(
             )
 
 
-def _phases(r: _Reader, data: object, sim: SimulationSpec) -> tuple[Phase, ...]:
+def _phases(r: Reader, data: object, sim: SimulationSpec) -> tuple[Phase, ...]:
     t = r.table(data, "phases", None, what="a table of phases")
     phases = []
     shape = "[start, end] or {start = ..., end = ..., label = ...} (times in s)"
@@ -1232,9 +1241,7 @@ def _phases(r: _Reader, data: object, sim: SimulationSpec) -> tuple[Phase, ...]:
     return tuple(phases)
 
 
-def _bound(
-    r: _Reader, value: object, key: str, var: ModelVariable, model: ModelInfo
-) -> float | str:
+def _bound(r: Reader, value: object, key: str, var: ModelVariable, model: ModelInfo) -> float | str:
     if isinstance(value, str) and value.strip() in model.parameters:
         par = model.parameters[value.strip()]
         if _unit(par.unit).dimensionality != _unit(var.unit).dimensionality:
@@ -1250,7 +1257,7 @@ def _bound(
 
 
 def _limits(
-    r: _Reader, data: object, model: ModelInfo, variants: tuple[Variant, ...]
+    r: Reader, data: object, model: ModelInfo, variants: tuple[Variant, ...]
 ) -> tuple[Limit, ...]:
     t = r.table(data, "limits", None, what="a table of limits")
     limits = []
@@ -1282,7 +1289,7 @@ def _limits(
     return tuple(limits)
 
 
-def _energy_variable(r: _Reader, value: object, key: str, model: ModelInfo) -> str:
+def _energy_variable(r: Reader, value: object, key: str, model: ModelInfo) -> str:
     name = r.variable(value, key, model)
     unit = model.variables[name].unit
     if _unit(unit).dimensionality != _unit("J").dimensionality:
@@ -1293,7 +1300,7 @@ def _energy_variable(r: _Reader, value: object, key: str, model: ModelInfo) -> s
 
 
 def _report(
-    r: _Reader,
+    r: Reader,
     data: object,
     model: ModelInfo,
     variants: tuple[Variant, ...],
@@ -1340,7 +1347,7 @@ def _report(
 
 
 def _figures(
-    r: _Reader,
+    r: Reader,
     data: object,
     model: ModelInfo,
     duty: tuple[DutyCycleSignal, ...],

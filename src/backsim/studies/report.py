@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from backsim import __version__
+from backsim.errors import BacksimError
 
 __all__ = ["FolderContents", "SeriesData", "build_report", "read_folder", "register"]
 
@@ -96,7 +97,7 @@ class FolderContents:
 # -- reading ---------------------------------------------------------------------------
 
 
-class FolderError(ValueError):
+class FolderError(BacksimError, ValueError):
     """A file of the output folder that is not what backsim writes (truncated JSON, a
     corrupt Parquet file, values of the wrong type). ``path`` is the file."""
 

@@ -80,6 +80,7 @@ import numpy as np
 
 from backsim import __version__, interrupts
 from backsim.compiler.errors import BuildError
+from backsim.errors import BacksimError
 from backsim.io import inside, prepare_folder
 from backsim.model.variables import Domain
 from backsim.simulate.errors import ParameterDomainError, SimulationError
@@ -129,7 +130,7 @@ class VariantTimeout(BaseException):
     so that the simulator's own ``except RuntimeError`` retries do not swallow it."""
 
 
-class SweepInterrupted(RuntimeError):
+class SweepInterrupted(BacksimError, RuntimeError):
     """The sweep stopped before every variant was done (a worker died); what finished is
     kept: run the sweep again with the same arguments to resume. ``done``/``total``:
     variants finished so far / in the design."""

@@ -1,0 +1,143 @@
+"""The contract of a study type: what it reads from the case, computes and writes.
+
+A *study type* is one kind of question asked of a case file: simulate its variants side
+by side (``compare``), vary parameters over a grid (``sweep``), search the best design
+(``optimize``). Each is a subclass of :class:`StudyType` that implements three methods:
+
+- :meth:`StudyType.read_settings`: its settings from the case's ``[study.NAME]`` table
+  (already parsed by the case reader, see :attr:`backsim.studies.case.Case.studies`),
+  entries replaced by the caller's ``overrides`` (the command-line options);
+- :meth:`StudyType.compute`: the simulations and the figures they give, an *outcome*;
+- :meth:`StudyType.write`: the outcome's files, into a staged output folder.
+
+The public :meth:`StudyType.run` composes them (as SciPy's ``OdeSolver.step`` wraps
+``_step_impl``): it locks and stages the output folder (:class:`backsim.io.OutputFolder`),
+lets the study write, and commits the files with the study's ``marker`` last, so that a
+folder either holds a complete study or says it does not. A study type whose results
+come in while it runs (a sweep's parts) writes them in :meth:`compute` through the same
+folder.
+
+Registering a type (:func:`register`) lets callers find it by name (:func:`study_type`,
+which refuses an unknown name with the list of known ones). ``docs/study-types.md``
+walks through a complete new type.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, ClassVar, Generic, TypeVar
+
+from backsim.io import OutputFolder
+from backsim.studies.case import Case, CaseError
+
+__all__ = ["StudyType", "register", "registered", "study_type"]
+
+SettingsT = TypeVar("SettingsT")
+OutcomeT = TypeVar("OutcomeT")
+
+
+class StudyType(ABC, Generic[SettingsT, OutcomeT]):
+    """One kind of study. Subclasses set :attr:`name` and :attr:`marker` and implement
+    :meth:`read_settings`, :meth:`compute` and :meth:`write`; callers use :meth:`run`."""
+
+    #: The study's name: its ``[study.NAME]`` table in case files and its command.
+    name: ClassVar[str]
+    #: The file (relative to the output folder) whose presence says the study is
+    #: complete; written last, removed first when the folder is rewritten.
+    marker: ClassVar[str]
+
+    @abstractmethod
+    def read_settings(
+        self, case: Case, table: Mapping[str, Any], overrides: Mapping[str, Any]
+    ) -> SettingsT:
+        """The study's settings.
+
+        Parameters
+        ----------
+        case
+            The case file, read and checked.
+        table
+            The case's ``[study.NAME]`` table as TOML values (empty if the file has none).
+        overrides
+            Settings given by the caller (command-line options, keyword arguments), by
+            setting name; a value of None means "not given": the table's entry, or the
+            default, stands.
+
+        Raises
+        ------
+        CaseError
+            An entry is unknown, of the wrong type or out of range; the message names
+            the file and the key (``study.NAME.KEY``, or the option ``--KEY``).
+        """
+
+    @abstractmethod
+    def compute(self, case: Case, settings: SettingsT, folder: OutputFolder) -> OutcomeT:
+        """Run the study; returns its outcome (what :meth:`write` writes).
+
+        ``folder`` is the locked, staged output folder: a study whose results come in
+        while it runs may write them there (they are committed with the rest); files
+        of a completed study go through :meth:`write`. Simulation errors propagate as
+        :class:`~backsim.simulate.errors.SimulationError`; a stop by the user as
+        :class:`~backsim.interrupts.Interrupted`.
+        """
+
+    @abstractmethod
+    def write(self, outcome: OutcomeT, folder: OutputFolder, *, figures: bool) -> list[Path]:
+        """Write the outcome's files into ``folder`` (through ``folder.final(...)`` and
+        :mod:`backsim.studies.outputs`), PNG figures only if ``figures``; the marker
+        file last. Returns the paths written, in the order a listing shows them."""
+
+    def run(
+        self,
+        case: Case,
+        out: str | Path,
+        *,
+        figures: bool = True,
+        **overrides: Any,
+    ) -> tuple[OutcomeT, list[Path]]:
+        """Read the settings, compute and write the study into folder ``out``.
+
+        The folder is locked against a second backsim command and staged: its files
+        appear, complete, when the study is done (the marker last); a failure or a stop
+        leaves the previous complete study or no marker. Returns the outcome and the
+        paths written.
+        """
+        table = case.studies.get(self.name, {})
+        settings = self.read_settings(case, table, overrides)
+        with OutputFolder(Path(out), marker=self.marker) as folder:
+            outcome = self.compute(case, settings, folder)
+            written = self.write(outcome, folder, figures=figures)
+            folder.commit()
+        return outcome, written
+
+
+#: The study types by name, in the order they were registered.
+_REGISTRY: dict[str, StudyType[Any, Any]] = {}
+
+
+def register(study: StudyType[Any, Any]) -> StudyType[Any, Any]:
+    """Make ``study`` known by its name (``[study.NAME]`` tables, :func:`study_type`);
+    returns it. Registering a second type under a taken name is a ``ValueError``."""
+    name = study.name
+    if name in _REGISTRY and type(_REGISTRY[name]) is not type(study):
+        raise ValueError(f"a study type named {name!r} is registered already")
+    _REGISTRY[name] = study
+    return study
+
+
+def registered() -> tuple[str, ...]:
+    """The names of the registered study types."""
+    return tuple(_REGISTRY)
+
+
+def study_type(name: str, case: Case | None = None) -> StudyType[Any, Any]:
+    """The registered study type called ``name``; a :class:`CaseError` (naming the
+    case's ``study.NAME`` table, if ``case`` is given) when there is none."""
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        known = ", ".join(_REGISTRY) or "none"
+        path = case.path if case is not None else Path("<no case>")
+        raise CaseError(path, f"study.{name}", "no such study type", f"one of {known}") from None

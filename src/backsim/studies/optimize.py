@@ -63,7 +63,7 @@ import numpy as np
 from backsim import __version__, interrupts
 from backsim.io import OutputFolder
 from backsim.simulate import SimulationError
-from backsim.studies.case import Case, Variant, Reader, convert, load_case
+from backsim.studies.case import Case, Reader, Variant, convert, load_case
 from backsim.studies.evaluate import VariantRun, analyse, build_simulator
 from backsim.studies.limits import TOLERANCE, Aliases, Bound
 from backsim.studies.outputs import write_csv, write_json, write_parquet, write_png

@@ -8,6 +8,7 @@ simulation - A tool for designing more efficient mechatronic systems").
 # First: the console command's start is guarded against Ctrl-C (see guard_start).
 from backsim import interrupts as _interrupts  # noqa: F401
 from backsim.errors import BacksimError, BacksimWarning
+from backsim.library.energy import EnergyFlows
 from backsim.model import (
     FRACTION,
     NON_NEGATIVE,
@@ -44,7 +45,18 @@ from backsim.model.functions import (
     tan,
     tanh,
 )
-from backsim.simulate import NotInvertibleError, Result, SimulationError, Simulator, build, simulate
+from backsim.simulate import (
+    EnergyFlowError,
+    NotInvertibleError,
+    ParameterDomainError,
+    QuantityError,
+    Result,
+    SimulationError,
+    Simulator,
+    UnknownNameError,
+    build,
+    simulate,
+)
 
 __version__ = "0.1.0"
 
@@ -54,6 +66,8 @@ __all__ = [
     "Component",
     "Connector",
     "Domain",
+    "EnergyFlowError",
+    "EnergyFlows",
     "Equation",
     "FRACTION",
     "Model",
@@ -61,11 +75,14 @@ __all__ = [
     "NON_NEGATIVE",
     "POSITIVE",
     "Parameter",
+    "ParameterDomainError",
+    "QuantityError",
     "Result",
     "Signal",
     "SimulationError",
     "NotInvertibleError",
     "Simulator",
+    "UnknownNameError",
     "Variable",
     "abs",
     "atan",

@@ -9,6 +9,7 @@ prescribed one. Eliminated variables stay available by name in the results.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import replace
 
 import casadi as ca
@@ -177,7 +178,12 @@ def _merge(kept: VariableInfo, alias: VariableInfo, s: float) -> VariableInfo:
     return merged
 
 
-def _reindex_aliases(aliases, find, new_index):  # type: ignore[no-untyped-def]
+def _reindex_aliases(
+    aliases: Iterable[Alias],
+    find: Callable[[int], tuple[int, float]],
+    new_index: Mapping[int, int],
+) -> Iterator[Alias]:
+    """The aliases of the kept variables, by their new indices (signs composed)."""
     for al in aliases:
         r, s = find(al.variable)
         yield Alias(al.name, new_index[r], al.sign * s, al.info)

@@ -9,7 +9,7 @@ then torn (:mod:`backsim.compiler.tearing`) so that its Newton system is small.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import casadi as ca
@@ -18,7 +18,7 @@ import networkx as nx
 from backsim.compiler.errors import StructuralError
 from backsim.compiler.intervals import Interval, Ranges, excludes_zero
 from backsim.compiler.ir import Block, EquationInfo, FlatModel, IndexOneModel, Node, SortedModel
-from backsim.compiler.structure import maximum_matching
+from backsim.compiler.matching import maximum_matching
 from backsim.compiler.symbols import SymbolTable
 from backsim.compiler.tearing import tear
 
@@ -62,7 +62,7 @@ def sort_equations(
     equations: list[EquationInfo],
     unknowns: list[Node],
     table: SymbolTable,
-    describe,  # type: ignore[no-untyped-def]
+    describe: Callable[[Node], str],
     declared: Mapping[str, Interval],
 ) -> tuple[Block, ...]:
     """BLT-sort and tear ``equations`` for ``unknowns``; returns the torn blocks.
@@ -123,7 +123,7 @@ def declared_ranges(
     for sym, p in zip(flat.parameter_symbols, flat.parameters):
         out[sym.name()] = (values[p.name], values[p.name])
 
-    def limit(bound, default: float) -> float:  # type: ignore[no-untyped-def]
+    def limit(bound: float | str | None, default: float) -> float:
         if bound is None:
             return default
         value = values.get(bound) if isinstance(bound, str) else float(bound)

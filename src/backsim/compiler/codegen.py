@@ -20,7 +20,9 @@ Jacobian for a block-by-block Newton solve at run time.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -29,7 +31,15 @@ from backsim.compiler.blt import declared_ranges, sort_equations
 from backsim.compiler.conversion import system_jacobian
 from backsim.compiler.errors import BuildError
 from backsim.compiler.initialization import initial_conditions
-from backsim.compiler.ir import IndexOneModel, Node, ParameterInfo, SortedModel
+from backsim.compiler.ir import (
+    Block,
+    EquationInfo,
+    FlatModel,
+    IndexOneModel,
+    Node,
+    ParameterInfo,
+    SortedModel,
+)
 from backsim.compiler.symbols import SymbolTable
 
 __all__ = ["CompiledModel", "InitBlock", "generate", "INIT_MODES"]
@@ -414,7 +424,15 @@ def _selection_watch(model: IndexOneModel, table: SymbolTable) -> tuple[list, li
     return exprs, labels
 
 
-def _invertibility(sorted_model, table, known_syms, known_defs, t, xs, p):  # type: ignore[no-untyped-def]
+def _invertibility(
+    sorted_model: SortedModel,
+    table: SymbolTable,
+    known_syms: list[ca.SX],
+    known_defs: list[ca.SX],
+    t: ca.SX,
+    xs: ca.SX,
+    p: ca.SX,
+) -> dict[str, Any]:
     """The system Jacobian as a function of the initialization nodes (run-time check),
     with the values of the variables its entries depend on (for the message)."""
     model = sorted_model.model
@@ -450,7 +468,9 @@ def _invertibility(sorted_model, table, known_syms, known_defs, t, xs, p):  # ty
     }
 
 
-def _require_computed(items, inputs, what: str) -> None:  # type: ignore[no-untyped-def]
+def _require_computed(
+    items: Iterable[tuple[str, ca.SX]], inputs: Iterable[ca.SX], what: str
+) -> None:
     """Each expression must use only the inputs given: a switch whose condition holds a
     derivative the model never computes (``if_else(der(x, 2) >= t, ...)`` with ``x``
     algebraic) cannot be evaluated."""
@@ -471,14 +491,29 @@ def _output_nodes(model: IndexOneModel) -> list[Node]:
     return sorted(set(model.states) | set(model.unknowns))
 
 
-def _start(flat, node: Node) -> float:  # type: ignore[no-untyped-def]
+def _start(flat: FlatModel, node: Node) -> float:
     v, k = node
     return flat.variables[v].start if k == 0 else 0.0
 
 
 def _initialization(
-    sorted_model, table, mode, known_syms, known_defs, t, xs, p, fixed_states=False
-):  # type: ignore[no-untyped-def]
+    sorted_model: SortedModel,
+    table: SymbolTable,
+    mode: str,
+    known_syms: list[ca.SX],
+    known_defs: list[ca.SX],
+    t: ca.SX,
+    xs: ca.SX,
+    p: ca.SX,
+    fixed_states: bool = False,
+) -> tuple[
+    tuple[InitBlock, ...],
+    ca.Function,
+    tuple[str, ...],
+    tuple[int, ...],
+    tuple[int, ...],
+    list[tuple[ca.SX, str]],
+]:
     """Build the block-by-block initialization problem (``fixed_states``: the restart
     problem with every state held; its functions are named ``reinit_*``, so that both
     can be compiled into one library)."""
@@ -583,7 +618,12 @@ def _initialization(
     )
 
 
-def _parameter_pivots(blocks, equations, table, flat) -> list[tuple[ca.SX, str]]:  # type: ignore[no-untyped-def]
+def _parameter_pivots(
+    blocks: Iterable[Block],
+    equations: Sequence[EquationInfo],
+    table: SymbolTable,
+    flat: FlatModel,
+) -> list[tuple[ca.SX, str]]:
     """Divisors of explicit solves that depend on parameters only (not constants): they
     are checked with the parameter values of each run."""
     params = set(table.parameters)

@@ -12,6 +12,7 @@ stays smooth between events.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, replace
 
 import casadi as ca
@@ -99,6 +100,6 @@ def _readable(text: str) -> str:
     return text
 
 
-def mode_values(modes: tuple[Mode, ...], switching_values) -> list[float]:  # type: ignore[no-untyped-def]
+def mode_values(modes: tuple[Mode, ...], switching_values: Iterable[float]) -> list[float]:
     """Mode values (1.0 or 0.0) for given switching-function values."""
     return [1.0 if float(g) >= 0 else 0.0 for g in switching_values]

@@ -159,7 +159,14 @@ def _choose(
     return [cands[j] for j in chosen]
 
 
-def _numeric_jacobian(group, cands, reduced, table, point):  # type: ignore[no-untyped-def]
+def _numeric_jacobian(
+    group: list[int],
+    cands: list[Node],
+    reduced: ReducedModel,
+    table: SymbolTable,
+    point: dict[str, float],
+) -> np.ndarray:
+    """The Jacobian of the equations ``group`` by the nodes ``cands`` at ``point``."""
     res = ca.vertcat(*[reduced.equations[e].residual for e in group])
     x = ca.vertcat(*[table.symbol(n) for n in cands])
     jac = ca.jacobian(res, x)

@@ -148,15 +148,15 @@ def flatten(model: Model) -> FlatModel:
 
 def _collect(comp: Component, path: str, got: _Collected) -> None:
     prefix = f"{path}." if path else ""
-    for name, var in comp._variables.items():
+    for name, var in comp.declared_variables.items():
         got.variables.append((prefix + name, var, path))
-    for name, par in comp._parameters.items():
+    for name, par in comp.declared_parameters.items():
         got.parameters.append((prefix + name, par, path))
-    for eq in comp._equations:
+    for eq in comp.declared_equations:
         got.equations.append((eq, path))
-    for a, b in comp._connections:
+    for a, b in comp.declared_connections:
         got.connections.append((a, b, comp))
-    for var, signal in comp._bindings:
+    for var, signal in comp.declared_bindings:
         got.bindings.append((var, signal, path or comp.name))
     for child in comp.children():
         _collect(child, prefix + child.name, got)
@@ -193,13 +193,13 @@ def _connection_equations(got: _Collected, system: Component) -> list[Equation]:
     for keys in sets.values():
         label = f"connection set of {', '.join(members[k].path_or_name for k in keys)}"
         first = members[keys[0]]
-        for name, var in first._variables.items():
+        for name, var in first.declared_variables.items():
             if var.kind == "potential":
                 for k in keys[1:]:
-                    eqs.append(Equation(var.sx, members[k]._variables[name].sx, label))
+                    eqs.append(Equation(var.sx, members[k].declared_variables[name].sx, label))
             elif var.kind == "flow":
                 total = sum(
-                    (members[k]._variables[name].sx * (1.0 if k[1] == "inside" else -1.0))
+                    (members[k].declared_variables[name].sx * (1.0 if k[1] == "inside" else -1.0))
                     for k in keys
                 )
                 eqs.append(Equation(ca.SX(total), ca.SX(0), label))
@@ -232,8 +232,8 @@ def _side(conn: Connector, level: Component) -> str:
 
 
 def _check_compatible(a: Connector, b: Connector) -> None:
-    ka = {n: v.kind for n, v in a._variables.items()}
-    kb = {n: v.kind for n, v in b._variables.items()}
+    ka = {n: v.kind for n, v in a.declared_variables.items()}
+    kb = {n: v.kind for n, v in b.declared_variables.items()}
     if ka != kb:
         raise ModelError(
             f"cannot connect {a.path_or_name} to {b.path_or_name}: their variables differ "

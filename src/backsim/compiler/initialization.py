@@ -13,12 +13,11 @@ A fixed variable that the other equations already determine is an error.
 
 from __future__ import annotations
 
-import sys
-
 import casadi as ca
 
 from backsim.compiler.errors import BuildError
 from backsim.compiler.ir import EquationInfo, IndexOneModel, Node
+from backsim.compiler.matching import augment, unmarked
 from backsim.compiler.symbols import SymbolTable
 
 __all__ = ["initial_conditions"]
@@ -44,28 +43,10 @@ def initial_conditions(
     match_var: dict[int, int] = {}  # node column -> equation row
 
     def add_row(nodes_of_row: set[Node]) -> bool:
-        row = len(adj)
+        """Keep the row if it can be matched (an augmenting path exists)."""
         adj.append({col[n] for n in nodes_of_row if n in col})
-        seen: set[int] = set()
-
-        def try_row(r: int) -> bool:
-            for j in adj[r]:
-                if j in seen:
-                    continue
-                seen.add(j)
-                if j not in match_var or try_row(match_var[j]):
-                    match_var[j] = r
-                    return True
-            return False
-
-        # The augmenting path may be as long as the model: a deep enough stack.
-        limit = sys.getrecursionlimit()
-        sys.setrecursionlimit(max(limit, 4 * len(adj) + 1000))
-        try:
-            if try_row(row):
-                return True
-        finally:
-            sys.setrecursionlimit(limit)
+        if augment(len(adj) - 1, unmarked(adj, set()), match_var):
+            return True
         adj.pop()
         return False
 

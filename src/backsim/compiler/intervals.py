@@ -11,7 +11,7 @@ is safe, and a failure to prove only means the pivot is not trusted.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping
 
 import casadi as ca
 
@@ -81,10 +81,10 @@ class Ranges(Mapping[str, Interval]):
     def __contains__(self, name: object) -> bool:
         return name in self._given or name in self._defined
 
-    def get(self, name: str, default=None):  # type: ignore[no-untyped-def,override]
+    def get(self, name: str, default: Interval | None = None) -> Interval | None:  # type: ignore[override]
         return self[name] if name in self else default
 
-    def __iter__(self):  # type: ignore[no-untyped-def]
+    def __iter__(self) -> Iterator[str]:
         return iter({*self._given, *self._defined})
 
     def __len__(self) -> int:
@@ -169,7 +169,7 @@ def _div(a: Interval, b: Interval) -> Interval:
     return _mul(a, (1.0 / b[1], 1.0 / b[0]))
 
 
-def _monotone(f):  # type: ignore[no-untyped-def]
+def _monotone(f: Callable[[float], float]) -> Callable[[Interval], Interval]:
     def rule(a: Interval) -> Interval:
         return (f(a[0]), f(a[1]))
 
@@ -210,7 +210,7 @@ def _log(a: Interval) -> Interval:
     return (math.log(a[0]), math.log(a[1]))
 
 
-def _trig(f, a: Interval) -> Interval:  # type: ignore[no-untyped-def]
+def _trig(f: Callable[[float], float], a: Interval) -> Interval:
     lo, hi = a
     if not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo >= 2 * math.pi:
         return (-1.0, 1.0)
@@ -240,7 +240,8 @@ def _pow(a: Interval, b: Interval) -> Interval:
     return EVERYTHING
 
 
-_RULES = {
+#: Interval rule of each CasADi operation (its arguments' intervals -> its own).
+_RULES: dict[int, Callable[..., Interval]] = {
     ca.OP_ADD: lambda a, b: (a[0] + b[0], a[1] + b[1]),
     ca.OP_SUB: lambda a, b: (a[0] - b[1], a[1] - b[0]),
     ca.OP_MUL: _mul,

@@ -51,8 +51,14 @@ class Finding:
     message: str
 
 
-def check_smoothness(reduced: ReducedModel) -> tuple[Finding, ...]:
-    """Warn about kinks and fail on jumps that index reduction differentiates."""
+def check_smoothness(reduced: ReducedModel, *, stacklevel: int = 2) -> tuple[Finding, ...]:
+    """Warn about kinks and fail on jumps that index reduction differentiates.
+
+    Returns the kinks found (each also warned of as a :class:`NonSmoothWarning`).
+    ``stacklevel``: the frame the warnings point at, counted as in
+    :func:`warnings.warn` from the caller of this function (1: the caller; 2, the
+    default: its caller). Raises :class:`NonSmoothError` for a jump.
+    """
     flat = reduced.flat
     if not flat.modes:
         return ()
@@ -86,5 +92,5 @@ def check_smoothness(reduced: ReducedModel) -> tuple[Finding, ...]:
             "\n".join(f.message for f in errors), equations=tuple(f.equation for f in errors)
         )
     for f in findings:
-        warnings.warn(f.message, NonSmoothWarning, stacklevel=3)
+        warnings.warn(f.message, NonSmoothWarning, stacklevel=stacklevel + 1)
     return tuple(findings)

@@ -9,42 +9,12 @@ the under-determined part (variables reachable from an unmatched variable).
 
 from __future__ import annotations
 
-import sys
-
-import networkx as nx
-
 from backsim.compiler.errors import StructuralError
 from backsim.compiler.ir import FlatModel
+from backsim.compiler.matching import maximum_matching
 from backsim.compiler.symbols import SymbolTable
 
-__all__ = ["check_structure", "maximum_matching"]
-
-
-def maximum_matching(
-    incidence: list[set[int]], n_vars: int
-) -> tuple[dict[int, int], dict[int, int]]:
-    """Maximum bipartite matching (Hopcroft-Karp); returns (equation -> var, var -> equation).
-
-    Nodes are plain integers (equations 0..n-1, variables n..n+m-1): integer hashes do not
-    depend on PYTHONHASHSEED, so the matching, and every choice built on it, is the same
-    in every process.
-    """
-    n = len(incidence)
-    g = nx.Graph()
-    g.add_nodes_from(range(n + n_vars))
-    for i, vs in enumerate(incidence):
-        g.add_edges_from((i, n + j) for j in sorted(vs))
-    # networkx searches augmenting paths recursively: a chain of thousands of equations
-    # needs a deeper stack than Python's default.
-    limit = sys.getrecursionlimit()
-    sys.setrecursionlimit(max(limit, 4 * (n + n_vars) + 1000))
-    try:
-        m = nx.bipartite.hopcroft_karp_matching(g, top_nodes=range(n))
-    finally:
-        sys.setrecursionlimit(limit)
-    e2v = {a: b - n for a, b in m.items() if a < n}
-    v2e = {b: a for a, b in e2v.items()}
-    return e2v, v2e
+__all__ = ["check_structure"]
 
 
 def check_structure(flat: FlatModel) -> FlatModel:

@@ -26,7 +26,7 @@ from collections.abc import Mapping
 import casadi as ca
 
 from backsim.compiler.intervals import Interval, excludes_zero
-from backsim.compiler.structure import maximum_matching
+from backsim.compiler.matching import maximum_matching
 
 __all__ = ["tear", "solve_linear", "linear_coefficient"]
 
@@ -158,7 +158,12 @@ def tear(
     return [(i, j, sol[(i, j)][0]) for i, j in order], tears, residual_eqs
 
 
-def _regular(residual_eqs, tears, order, inc) -> bool:  # type: ignore[no-untyped-def]
+def _regular(
+    residual_eqs: list[int],
+    tears: list[int],
+    order: list[tuple[int, int]],
+    inc: list[set[int]],
+) -> bool:
     """Structural check that the residuals determine the tears (through the chain)."""
     depends: dict[int, set[int]] = {j: {j} for j in tears}
     for i, j in order:

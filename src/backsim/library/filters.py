@@ -70,6 +70,8 @@ __all__ = [
     "Section",
     "bessel_polynomial",
     "canonical_kind",
+    "check_integer",
+    "check_real",
     "design_lowpass",
     "prototype_poles",
 ]
@@ -230,7 +232,9 @@ def _check_order(order: object) -> int:
     return check_integer("order", order, 1)
 
 
-def _check_real(name: str, value: object, *, positive: bool = False) -> float:
+def check_real(name: str, value: object, *, positive: bool = False, nonneg: bool = False) -> float:
+    """``value`` as a finite float (> 0 if ``positive``, >= 0 if ``nonneg``), or a
+    ValueError naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"{name} must be a real number; got {value!r}")
     v = float(value)
@@ -238,6 +242,8 @@ def _check_real(name: str, value: object, *, positive: bool = False) -> float:
         raise ValueError(f"{name} must be finite; got {v!r}")
     if positive and v <= 0.0:
         raise ValueError(f"{name} must be > 0; got {v!r}")
+    if nonneg and v < 0.0:
+        raise ValueError(f"{name} must be >= 0; got {v!r}")
     return v
 
 
@@ -302,7 +308,7 @@ def prototype_poles(
 
 
 def _check_cutoff_gain(g: object) -> float:
-    v = _check_real("cutoff_gain", g)
+    v = check_real("cutoff_gain", g)
     if not 0.0 < v < 1.0:
         raise ValueError(f"cutoff_gain must be in (0, 1) (amplitude at f_cut); got {v!r}")
     return v
@@ -353,10 +359,10 @@ def design_lowpass(
     """
     kind = canonical_kind(kind)
     n = _check_order(order)
-    fc = _check_real("f_cut", f_cut, positive=True)
+    fc = check_real("f_cut", f_cut, positive=True)
     if not isinstance(normalized, (bool, np.bool_)):
         raise ValueError(f"normalized must be True or False; got {normalized!r}")
-    k = _check_real("gain", gain)
+    k = check_real("gain", gain)
     g = _check_cutoff_gain(cutoff_gain)
     poles = prototype_poles(kind, n, bool(normalized), g)
     sections = _sections_from_poles(poles, 2.0 * math.pi * fc)

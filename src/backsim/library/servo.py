@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 
+from backsim.library.energy import EnergyFlows
 from backsim.library.hydraulics import OVERLAP
 from backsim.model.component import Component
 from backsim.model.functions import atan, exp, max, reg_root
@@ -28,6 +29,7 @@ __all__ = [
     "UNITS",
     "DESCRIPTIONS",
     "DOMAINS",
+    "ENERGY_FLOWS",
     "declare_parameters",
 ]
 
@@ -131,6 +133,23 @@ DOMAINS: dict[str, Domain] = {
 }
 
 
+#: The drive's energies (both models): drawn from the supply, delivered to the load, and
+#: lost or stored by kind (the canonical case's ``[report]``), so that
+#: ``bs.simulate(model, ...).summary()`` needs no arguments.
+ENERGY_FLOWS = EnergyFlows(
+    energy_in="E_in",
+    energy_out="E_mech",
+    losses={
+        "friction": "E_friction",
+        "throttle": "E_throttle",
+        "leakage": "E_leakage",
+        "tank": "E_tank",
+        "compression": "E_compression",
+        "kinetic": "E_kinetic",
+    },
+)
+
+
 def declare_parameters(
     component: Component, overrides: dict[str, float]
 ) -> tuple[dict[str, float], dict[str, Parameter]]:
@@ -162,11 +181,12 @@ class FlatServoDrive(Component):
 
     Input: valve command ``u`` [-]; load ``F_ext`` [N] (an input: prescribe it).
     States (forward): ``x_p`` [m], ``v_p`` [m/s], ``p_A``, ``p_B`` [Pa], spool ``x_V`` [-]
-    and ``w_V`` [1/s], plus the energy integrals [J].
+    and ``w_V`` [1/s], plus the energy integrals [J] (declared: :data:`ENERGY_FLOWS`).
     """
 
     def __init__(self, name: str = "HSS", **parameters: float):
         super().__init__(name, "servo-hydraulic drive, paper eqs. 12-24")
+        self.energy_flows = ENERGY_FLOWS
         values, P = declare_parameters(self, parameters)
         A_p, alpha, c_V, omega, D = P["A_p"], P["alpha"], P["c_V"], P["omega_V"], P["D_V"]
         p_S, p_T, x_o, dps = P["p_S"], P["p_T"], P["x_o"], P["dp_small"]

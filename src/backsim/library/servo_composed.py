@@ -36,7 +36,7 @@ from __future__ import annotations
 from backsim.library.energy import EnergyMeter
 from backsim.library.hydraulics import DifferentialCylinder, PressureSource, ServoValve, Tank
 from backsim.library.mechanics import LoadForce, Mass, StribeckFriction
-from backsim.library.servo import declare_parameters
+from backsim.library.servo import ENERGY_FLOWS, declare_parameters
 from backsim.model.component import Component
 from backsim.model.variables import Variable
 
@@ -70,6 +70,7 @@ class ServoDrive(Component):
 
     def __init__(self, name: str = "HSS", **parameters: float):
         super().__init__(name, "servo-hydraulic drive composed of components")
+        self.energy_flows = ENERGY_FLOWS  # the flat model's energy names, aliased below
         values, P = declare_parameters(self, parameters)
         p_mid = 0.5 * (values["p_S"] + values["p_T"])
 

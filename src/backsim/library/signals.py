@@ -53,6 +53,7 @@ from backsim.library.filters import (
     check_integer,
     design_lowpass,
 )
+from backsim.library.filters import check_real as _real
 from backsim.model.signal import Signal, segment_time
 from backsim.resources import available_memory
 from backsim.units import UnitError, parse_unit, registry
@@ -79,20 +80,6 @@ __all__ = [
 
 
 # -- argument checks -------------------------------------------------------------------
-
-
-def _real(name: str, value: object, *, positive: bool = False, nonneg: bool = False) -> float:
-    """``value`` as a finite float, or ValueError naming the argument."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a real number; got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite; got {v!r}")
-    if positive and v <= 0.0:
-        raise ValueError(f"{name} must be > 0; got {v!r}")
-    if nonneg and v < 0.0:
-        raise ValueError(f"{name} must be >= 0; got {v!r}")
-    return v
 
 
 def _signal(name: str, value: object) -> Signal:
@@ -208,24 +195,24 @@ class Expression(Signal):
 
 @dataclass(frozen=True)
 class Sine(Signal):
-    """A sine ``y = offset + amplitude*sin(2*pi*freq_hz*(t - t0) + phase)``.
+    """A sine ``y = offset + amplitude*sin(2*pi*f*(t - t0) + phase)``.
 
-    ``freq_hz`` [Hz] >= 0, ``phase`` [rad]. Without ``start_time`` (None) the formula holds
-    for all t (``t0 = 0``, ``supplies = inf``). With ``start_time = t0`` (as Modelica's
-    ``Sources.Sine``) ``y = offset`` for ``t < t0``; the value jumps at ``t0`` unless
-    ``sin(phase) = 0`` (supplies 0), otherwise the slope jumps (supplies 1).
-    ``y^(k) = amplitude*w^k*sin(w*(t - t0) + phase + k*pi/2)``, ``w = 2*pi*freq_hz``.
+    ``f`` [Hz] >= 0 (the frequency), ``phase`` [rad]. Without ``start_time`` (None) the
+    formula holds for all t (``t0 = 0``, ``supplies = inf``). With ``start_time = t0``
+    (as Modelica's ``Sources.Sine``) ``y = offset`` for ``t < t0``; the value jumps at
+    ``t0`` unless ``sin(phase) = 0`` (supplies 0), otherwise the slope jumps (supplies 1).
+    ``y^(k) = amplitude*w^k*sin(w*(t - t0) + phase + k*pi/2)``, ``w = 2*pi*f``.
     """
 
     amplitude: float
-    freq_hz: float
+    f: float
     phase: float = 0.0
     offset: float = 0.0
     start_time: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", _real("amplitude", self.amplitude))
-        object.__setattr__(self, "freq_hz", _real("freq_hz", self.freq_hz, nonneg=True))
+        object.__setattr__(self, "f", _real("f (the frequency [Hz])", self.f, nonneg=True))
         object.__setattr__(self, "phase", _real("phase", self.phase))
         object.__setattr__(self, "offset", _real("offset", self.offset))
         if self.start_time is not None:
@@ -237,11 +224,11 @@ class Sine(Signal):
             return math.inf
         if abs(math.sin(self.phase)) > 1e-12:
             return 0
-        return 1 if self.freq_hz > 0.0 else math.inf
+        return 1 if self.f > 0.0 else math.inf
 
     def derivative(self, k: int, t: ca.SX, t_seg: ca.SX, x: ca.SX) -> ca.SX:
         k = _order_k(k)
-        w = 2.0 * math.pi * self.freq_hz
+        w = 2.0 * math.pi * self.f
         t0 = 0.0 if self.start_time is None else self.start_time
         on = self.amplitude * w**k * ca.sin(w * (_sx(t) - t0) + self.phase + k * math.pi / 2)
         if k == 0:
@@ -255,7 +242,7 @@ class Sine(Signal):
         return () if self.start_time is None else (self.start_time,)
 
     def describe(self) -> str:
-        return f"a sine of amplitude {self.amplitude:g} at {self.freq_hz:g} Hz"
+        return f"a sine of amplitude {self.amplitude:g} at {self.f:g} Hz"
 
     def advice(self, needed: int) -> str:
         return _filter_advice(needed, self.supplies)

@@ -11,12 +11,13 @@ equations and no connectors (as the paper writes its eqs. 12-15).
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from typing import TYPE_CHECKING
+from collections.abc import Iterator, Mapping
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Unpack
 
 from backsim.errors import BacksimError
 from backsim.model.expr import Equation
-from backsim.model.variables import Domain, Parameter, Variable, check_name
+from backsim.model.variables import Parameter, ParameterAttributes, Variable, check_name
 
 if TYPE_CHECKING:
     from backsim.model.signal import Signal
@@ -69,21 +70,17 @@ class Component:
         return self.variable(name, causality="output", **attributes)
 
     def parameter(
-        self,
-        name: str,
-        value: float,
-        *,
-        unit: str = "",
-        description: str = "",
-        domain: Domain | None = None,
+        self, name: str, value: float, **attributes: Unpack[ParameterAttributes]
     ) -> Parameter:
         """Declare a parameter with its value in SI units and, where the physics has
         one, its admissible values (``domain=POSITIVE`` for a mass, see
-        :class:`~backsim.model.variables.Domain`); a run outside it is refused."""
+        :class:`~backsim.model.variables.Domain`); a run outside it is refused.
+        ``attributes``: ``unit``, ``description``, ``domain`` (see
+        :class:`~backsim.model.variables.Parameter`)."""
         try:
-            par = Parameter(name, value, unit=unit, description=description, domain=domain)
+            par = Parameter(name, value, **attributes)
         except ValueError as err:
-            if domain is None:
+            if attributes.get("domain") is None:
                 raise
             # A default outside its own domain is a mistake in the model: name the component.
             raise ModelError(f"{self.path_or_name}: {err}") from None
@@ -146,6 +143,32 @@ class Component:
         self._bindings.append((variable, signal))
 
     # navigation ------------------------------------------------------------------------
+    # what was declared (read-only views, for the compiler) -------------------------------
+    @property
+    def declared_variables(self) -> Mapping[str, Variable]:
+        """The variables declared on this component (not its children's), by name."""
+        return MappingProxyType(self._variables)
+
+    @property
+    def declared_parameters(self) -> Mapping[str, Parameter]:
+        """The parameters declared on this component, by name."""
+        return MappingProxyType(self._parameters)
+
+    @property
+    def declared_equations(self) -> tuple[Equation, ...]:
+        """The equations stated by this component, in the order given."""
+        return tuple(self._equations)
+
+    @property
+    def declared_connections(self) -> tuple[tuple[object, object], ...]:
+        """The connections made by this component: pairs of connectors (or signals)."""
+        return tuple(self._connections)
+
+    @property
+    def declared_bindings(self) -> tuple[tuple[Variable, Signal], ...]:
+        """The signals bound to variables of this component (:meth:`bind`)."""
+        return tuple(self._bindings)
+
     @property
     def path_or_name(self) -> str:
         parts = []

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, TypedDict
 
 import casadi as ca
 
@@ -21,6 +21,7 @@ from backsim.model.expr import Expr
 __all__ = [
     "Variable",
     "Parameter",
+    "ParameterAttributes",
     "Domain",
     "POSITIVE",
     "NON_NEGATIVE",
@@ -36,6 +37,14 @@ Causality = Literal["internal", "input", "output"]
 StateSelect = Literal["default", "prefer", "avoid"]
 #: Connector roles: an ordinary variable, a potential (across) or a flow (through) variable.
 VARIABLE_KINDS = ("plain", "potential", "flow")
+
+
+class ParameterAttributes(TypedDict, total=False):
+    """What a parameter may declare beside its name and value (:class:`Parameter`)."""
+
+    unit: str
+    description: str
+    domain: Domain | None
 
 
 class Variable(Expr):

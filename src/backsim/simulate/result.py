@@ -1,11 +1,20 @@
-"""Simulation results: every variable by its hierarchical name, as arrays and a table."""
+"""Simulation results: every variable by its hierarchical name, as arrays and a table,
+with the run's limit violations, energy summary and plots."""
 
 from __future__ import annotations
 
+import functools
+import html
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+
+from backsim.library.energy import EnergyFlows
+from backsim.simulate.energy import EnergyFlowError, EnergySummary, energy_summary
+from backsim.simulate.inputs import Amount, UnknownNameError, did_you_mean, seconds
+from backsim.simulate.limits import Bound, Violation, violations
 
 __all__ = ["Result", "Extreme"]
 
@@ -21,7 +30,7 @@ class Extreme:
     t_min: float
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Result(Mapping[str, np.ndarray]):
     """Time series of a simulation.
 
@@ -31,8 +40,13 @@ class Result(Mapping[str, np.ndarray]):
 
     ``time`` is the output grid, plus every source breakpoint and every event, each of
     those twice: the values just before and just after the jump. Extremes and limit
-    crossings between output points are in :attr:`critical`; :meth:`extreme` and
-    :meth:`dense` use them.
+    crossings between output points are in :attr:`critical`; :meth:`extreme`,
+    :meth:`dense`, :meth:`violations` and :meth:`plot` use them.
+
+    :meth:`violations` lists the windows in which a variable lies beyond a limit (its
+    declared min/max, or one given to ``build(limits=...)``); :meth:`summary` gives the
+    energies in, out and lost, in total and per phase. ``repr(result)`` is one line
+    (never the arrays); in a notebook the result shows as a small table.
     """
 
     time: np.ndarray
@@ -56,16 +70,21 @@ class Result(Mapping[str, np.ndarray]):
     #: Work done: residual and Jacobian evaluations, restarts, roots located, and what
     #: the solver said (messages are kept here, never printed).
     stats: dict[str, object] = field(default_factory=dict)
+    #: The name of the model's system component.
+    model: str = ""
+    #: The limits the run was checked against, resolved for its parameters: the
+    #: model's min/max and ``build(limits=...)``, on the preferred name of each quantity.
+    bounds: tuple[Bound, ...] = ()
+    #: Which energies the model declares as drawn, delivered and lost (None: none).
+    energy_flows: EnergyFlows | None = None
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:
             return self.series[name]
         except KeyError:
-            import difflib
-
-            close = difflib.get_close_matches(name, list(self.series), n=3)
-            hint = f"; did you mean {', '.join(close)}?" if close else ""
-            raise KeyError(f"no variable {name!r} in the result{hint}") from None
+            raise UnknownNameError(
+                f"no variable {name!r} in the result{did_you_mean(name, self.series)}"
+            ) from None
 
     def __iter__(self) -> Iterator[str]:
         return iter(self.series)
@@ -117,3 +136,129 @@ class Result(Mapping[str, np.ndarray]):
         if t1 is not None:
             mask &= t <= t1
         return float(np.trapezoid(y[mask], t[mask]))
+
+    # -- limits and energies ------------------------------------------------------------
+    def violations(
+        self, phases: Mapping[str, tuple[Amount, Amount]] | None = None
+    ) -> tuple[Violation, ...]:
+        """Every window in which a variable lies beyond one of :attr:`bounds` (its
+        declared min/max, or a limit given to ``build(limits=...)``), ordered by start
+        time, read from the dense data, so between output points too: the algorithm the
+        studies use (:func:`backsim.simulate.limits.find_violations`).
+
+        ``phases``: named windows ``{name: (start, end)}`` (times in s or quantities);
+        each violation then names those it overlaps.
+        """
+        if not phases:
+            return self._violations
+        return violations(self, self.bounds, _windows(phases))
+
+    @functools.cached_property
+    def _violations(self) -> tuple[Violation, ...]:
+        return violations(self, self.bounds)
+
+    def summary(
+        self,
+        phases: Mapping[str, tuple[Amount, Amount]] | None = None,
+        *,
+        energy_in: str | None = None,
+        energy_out: str | None = None,
+        losses: Mapping[str, str] | None = None,
+    ) -> EnergySummary:
+        """Energies drawn, delivered and lost [J], with the efficiency, over the whole
+        run and per phase, and the limit violations, each naming its phases.
+
+        Parameters
+        ----------
+        phases:
+            Named windows ``{name: (start, end)}``, times in s or quantities
+            (``("1.2 s", "1600 ms")``).
+        energy_in, energy_out, losses:
+            Cumulated energy variables [J]: the energy drawn, the energy delivered and
+            the losses by kind (kind -> variable). Each one left out is the one the model
+            declares (:class:`~backsim.library.energy.EnergyFlows` in a component's
+            ``energy_flows``, such as the servo drives of :mod:`backsim.library`).
+
+        Returns
+        -------
+        EnergySummary
+            Frozen: ``.total``, ``.phases``, ``.violations``, ``to_frame()``,
+            ``to_dict()``; its ``repr`` is a table.
+
+        Raises
+        ------
+        EnergyFlowError
+            No energy drawn is given or declared, or a name is not an energy of the run.
+        """
+        declared = self.energy_flows
+        if energy_in is None and declared is None:
+            raise EnergyFlowError(
+                "summary: the model declares no energy flows, so say which variables are "
+                "the energies: summary(energy_in=..., energy_out=..., losses={kind: ...}); "
+                "or declare them on the model's component (energy_flows = "
+                "EnergyFlows(...), backsim.library.energy)"
+            )
+        flows = EnergyFlows(
+            energy_in or (declared.energy_in if declared else ""),
+            energy_out if energy_out is not None else (declared.energy_out if declared else None),
+            losses if losses is not None else (declared.losses if declared else {}),
+        )
+        windows = _windows(phases or {})
+        return energy_summary(self, flows, windows, self.violations(windows))
+
+    # -- looking at it --------------------------------------------------------------------
+    def plot(self, *names: str, title: str | None = None) -> Any:
+        """A :class:`matplotlib.figure.Figure` of ``names`` over time, one axes each,
+        from the dense data (so peaks between output points show), units in the labels.
+        Without names: the states."""
+        from backsim.simulate.plotting import plot_result
+
+        return plot_result(self, names or self.states, title=title)
+
+    def _overview(self) -> list[tuple[str, str]]:
+        """(label, text) pairs shared by ``repr`` and the notebook table."""
+        t = self.time
+        n = len(self.violations())
+        status = "complete" if self.complete else f"stopped early: {self.message}"
+        if len(status) > 120:
+            status = status[:117] + "..."
+        return [
+            ("model", repr(self.model) if self.model else "?"),
+            (
+                "variables",
+                f"{_count(len(self.series), 'variable')} ({_count(len(self.states), 'state')})",
+            ),
+            ("time", f"t = {t[0]:g} .. {t[-1]:g} s" if len(t) else "no points"),
+            ("points", _count(len(t), "point")),
+            ("events", _count(len(self.events), "event")),
+            ("limits", _count(n, "limit violation")),
+            ("run", f"{status} in {self.simulate_s:.3g} s"),
+        ]
+
+    def __repr__(self) -> str:
+        o = dict(self._overview())
+        return (
+            f"Result(model {o['model']}: {o['variables']}, {o['time']}, {o['points']}, "
+            f"{o['events']}, {o['limits']}; {o['run']})"
+        )
+
+    def _repr_html_(self) -> str:
+        rows = "".join(
+            f"<tr><th style='text-align:left'>{html.escape(k)}</th>"
+            f"<td style='text-align:left'>{html.escape(v)}</td></tr>"
+            for k, v in self._overview()
+        )
+        return f"<table><caption>backsim Result</caption>{rows}</table>"
+
+
+def _count(n: int, noun: str) -> str:
+    """``"1 point"``, ``"3 points"``."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
+def _windows(phases: Mapping[str, tuple[Amount, Amount]]) -> dict[str, tuple[float, float]]:
+    """Phases with their start and end in seconds."""
+    return {
+        name: (seconds(start, f"phase {name!r}: start"), seconds(end, f"phase {name!r}: end"))
+        for name, (start, end) in phases.items()
+    }

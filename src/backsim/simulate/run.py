@@ -470,10 +470,11 @@ class Run:
         if self._deadline is not None and _time.perf_counter() > self._deadline:
             self._flush()
             raise SimulationError(
-                f"the run took longer than max_wall_s = {opts.max_wall_s:g} s of wall-clock "
-                f"time and was stopped at t = {t:.6g} s (a last-resort guard: the result "
-                "depends on the machine's load; prefer max_num_steps / max_work). "
-                f"Results up to t = {t:.6g} s are kept.",
+                f"the run took longer than its time limit of {opts.max_wall_s:g} s of "
+                f"wall-clock time (max_wall_s; --time-limit of sweep and optimize) and was "
+                f"stopped at t = {t:.6g} s: a last-resort guard whose outcome depends on the "
+                "machine's load; the step and work limits (max_num_steps, max_work) stop "
+                f"hopeless runs the same way everywhere. Results up to t = {t:.6g} s are kept.",
                 time=t,
             )
 

@@ -23,12 +23,15 @@ from backsim.compiler.codegen import CompiledModel
 from backsim.compiler.errors import BuildError, internal_error_text, raised_outside
 from backsim.errors import BacksimWarning
 from backsim.interrupts import Interrupted
+from backsim.library.energy import EnergyFlows
 from backsim.resources import available_memory, format_bytes
 from backsim.simulate import native
 from backsim.simulate.errors import ParameterDomainError, SimulationError
 from backsim.simulate.functions import ModelFunctions, RootLayout
 from backsim.simulate.grid import OutputGrid, output_grid
+from backsim.simulate.inputs import Amount, UnknownNameError, in_unit, unknown_name
 from backsim.simulate.jit import JitError, jit_default
+from backsim.simulate.limits import Aliases, Bound, DeclaredLimit, resolve_limits
 from backsim.simulate.options import MIN_STEPS, Limit, SimulationOptions
 from backsim.simulate.result import Result
 from backsim.simulate.run import Run
@@ -90,6 +93,12 @@ class Simulator:
         self.watched_index = np.array([self._names[n][0] for n in watched], dtype=int)
         self.watched_sign = np.array([self._names[n][1] for n in watched], dtype=float)
         self.bounds = self._bounds()
+        #: Names that stand for the same quantity (limits are reported on the preferred).
+        self.aliases = Aliases.of_flat(compiled.sorted.model.flat)
+        #: The name of the model's system component, for results (set by ``build``).
+        self.model_name = ""
+        #: The energies the model declares as drawn, delivered and lost (set by ``build``).
+        self.energy_flows: EnergyFlows | None = None
         #: Why compiled code is not used, if it was asked for ("" otherwise).
         self.jit_note = ""
         self._jit = jit_default() if options.jit is None else bool(options.jit)
@@ -283,21 +292,37 @@ class Simulator:
 
     def run(
         self,
-        parameters: Mapping[str, float] | None = None,
-        start: Mapping[str, float] | None = None,
+        parameters: Mapping[str, Amount] | None = None,
+        start: Mapping[str, Amount] | None = None,
     ) -> Result:
-        """Simulate with ``parameters`` (name -> SI value) overriding the defaults.
+        """Simulate with ``parameters`` (name -> value) overriding the defaults.
 
-        ``start`` overrides start values of states (fixed ones, or all in 'start' mode).
-        Raises :class:`SimulationError` (with ``partial`` results) if the run fails.
+        Parameters
+        ----------
+        parameters:
+            Values by parameter name: numbers in the parameter's declared unit (SI), or
+            quantities (``"3 kg"``, ``"300 g"``, a pint quantity) converted to it.
+        start:
+            Start values of states (fixed ones, or all in 'start' mode), numbers in
+            the state's unit or quantities.
+
+        Raises
+        ------
+        UnknownNameError
+            A parameter or state the model does not have (a KeyError).
+        QuantityError
+            A value that is not a finite number or has the wrong dimension.
+        SimulationError
+            The run fails (``partial`` holds the results up to the failure).
         """
         tic = _time.perf_counter()
         c = self.compiled
         p = self._parameter_vector(parameters or {})
         x_start = c.state_start.copy()
+        units = self.info.get("units", {})
         for name, value in (start or {}).items():
             if name not in c.state_names:
-                raise KeyError(
+                raise UnknownNameError(
                     f"start: {name!r} is not a state; the states are {', '.join(c.state_names)}"
                 )
             i = c.state_names.index(name)
@@ -306,7 +331,7 @@ class Simulator:
                     f"start: {name} starts at steady state (init='steady'), so a start value "
                     "would be ignored; declare it fixed=True or build with init='start'"
                 )
-            x_start[i] = float(value)
+            x_start[i] = in_unit(value, units.get(name, ""), f"start value of {name}")
         by_name = dict(zip(c.parameter_names, p.tolist()))
         bounds = np.array(
             [by_name[raw] if isinstance(raw, str) else float(raw) for _, _, raw in self.bounds]
@@ -465,27 +490,41 @@ class Simulator:
             warnings=tuple(run.warnings),
             critical=critical,
             stats=stats,
+            model=self.model_name,
+            bounds=self.resolved_bounds(run.p),
+            energy_flows=self.energy_flows,
         )
 
-    def _parameter_vector(self, overrides: Mapping[str, float]) -> np.ndarray:
+    def resolved_bounds(self, p: np.ndarray) -> tuple[Bound, ...]:
+        """The limits of a run with parameter vector ``p``: every variable's declared
+        min/max (source ``"model"``) and ``options.limits`` (``"limits"``), with their
+        values, on the preferred name of each quantity."""
+        flat = self._default.compiled.sorted.model.flat
+        declared = []
+        for info in (*flat.variables, *(a.info for a in flat.aliases)):
+            for side, raw in (("lower", info.min), ("upper", info.max)):
+                if raw is not None:
+                    declared.append(DeclaredLimit(info.name, side, raw, "model", info.description))
+        for name, lower, upper in self.options.limits:
+            for side, raw in (("lower", lower), ("upper", upper)):
+                if raw is not None:
+                    declared.append(DeclaredLimit(name, side, raw, "limits"))
+        values = dict(zip(self._default.compiled.parameter_names, p.tolist()))
+        return resolve_limits(declared, self.info.get("units", {}), values, self.aliases)
+
+    def _parameter_vector(self, overrides: Mapping[str, Amount]) -> np.ndarray:
+        """The default parameter vector with ``overrides`` (numbers in each parameter's
+        declared unit, or quantities converted to it)."""
         c = self.compiled
         p = c.parameter_values.copy()
         index = {n: i for i, n in enumerate(c.parameter_names)}
+        infos = {info.name: info for info in self._default.compiled.parameters}
         for name, value in overrides.items():
             if name not in index:
-                import difflib
-
-                close = difflib.get_close_matches(name, list(index), n=3)
-                raise KeyError(
-                    f"unknown parameter {name!r}"
-                    + (f"; did you mean {', '.join(close)}?" if close else "")
-                )
-            try:
-                p[index[name]] = float(value)
-            except (TypeError, ValueError):
-                raise ValueError(f"parameter {name!r}: {value!r} is not a number") from None
-            if not np.isfinite(p[index[name]]):
-                raise ValueError(f"parameter {name!r}: {value!r} is not a finite number")
+                raise unknown_name("parameter", name, index)
+            info = infos.get(name)
+            unit = info.unit if info is not None else ""
+            p[index[name]] = in_unit(value, unit, f"parameter {name!r}")
         return p
 
 

@@ -212,6 +212,10 @@ class PythonIda(Integrator):
     def advance(self, targets: np.ndarray, t_stop: float, n_modes: int, flood: int) -> Stretch:
         reached: list[np.ndarray] = []
         roots: list[tuple[float, np.ndarray, np.ndarray]] = []
+
+        def end(status: str, t: float, y: np.ndarray, yp: np.ndarray, message: str = "") -> Stretch:
+            return _stretch(status, reached, roots, self.n, self.n_roots, t, y, yp, message)
+
         here = 0
         k = 0
         out = None
@@ -220,43 +224,19 @@ class PythonIda(Integrator):
                 out = self._ida.step(float(targets[k]), "normal", tstop=float(t_stop))
             except KeyError as err:  # a SUNDIALS flag the binding has no text for
                 y = out.y if out is not None else np.zeros(self.n)
-                return _stretch(
-                    "failed",
-                    reached,
-                    roots,
-                    self.n,
-                    self.n_roots,
-                    np.nan,
-                    y,
-                    y,
-                    f"IDA returned the error flag {err.args[0]}",
-                )
+                return end("failed", np.nan, y, y, f"IDA returned the error flag {err.args[0]}")
             self._now = (int(out.nfev), int(out.njev))
             if out.status < 0:
-                return _stretch(
-                    "failed",
-                    reached,
-                    roots,
-                    self.n,
-                    self.n_roots,
-                    out.t,
-                    out.y,
-                    out.yp,
-                    out.message,
-                )
+                return end("failed", out.t, out.y, out.yp, out.message)
             if out.status == 2:
                 info = np.asarray(out.i_events[-1], dtype=int)
                 self._forget_events()
                 roots.append((float(out.t), out.y.copy(), info))
                 here += 1
                 if np.any(info[:n_modes] != 0):
-                    return _stretch(
-                        "switch", reached, roots, self.n, self.n_roots, out.t, out.y, out.yp
-                    )
+                    return end("switch", out.t, out.y, out.yp)
                 if here > flood:
-                    return _stretch(
-                        "crawling", reached, roots, self.n, self.n_roots, out.t, out.y, out.yp
-                    )
+                    return end("crawling", out.t, out.y, out.yp)
                 continue
             reached.append(out.y.copy())
             k += 1
@@ -264,7 +244,7 @@ class PythonIda(Integrator):
         y = out.y if out is not None else np.zeros(self.n)
         yp = out.yp if out is not None else np.zeros(self.n)
         t = out.t if out is not None else np.nan
-        return _stretch("done", reached, roots, self.n, self.n_roots, t, y, yp)
+        return end("done", t, y, yp)
 
     def counts(self) -> dict[str, int]:
         return {

@@ -5,10 +5,12 @@ For each variant :func:`evaluate` reports
 - energies [J] over the whole interval and per phase: the difference of the cumulated
   energy variables at the phase bounds (linearly interpolated on the output grid) for the
   energy drawn, the mechanical work delivered and each kind of loss, with the efficiency
-  ``energy_mech / energy_in`` and what the listed losses leave unaccounted;
+  ``energy_mech / energy_in`` and what the listed losses leave unaccounted (the case's
+  ``[report]`` names the variables; the balance is :mod:`backsim.simulate.energy`'s,
+  the same as ``Result.summary`` of the Python API);
 - peaks: maximum and minimum (with their times) of the states and freed inputs;
 - violations of the case's limits and of the min/max the model declares
-  (:mod:`backsim.studies.limits`);
+  (:mod:`backsim.studies.limits`, windows found by :mod:`backsim.simulate.limits`);
 - the build time (shared by all variants) and the simulation time of each run.
 
 :meth:`Study.summary` gives all of it as plain data for ``summary.json``.
@@ -27,14 +29,18 @@ import numpy as np
 
 from backsim import __version__
 from backsim.interrupts import Interrupted
+from backsim.library.energy import EnergyFlows
 from backsim.library.signals import Constant, Expression
 from backsim.model.model import Model
 from backsim.simulate import Result, SimulationError, Simulator, build
+from backsim.simulate.energy import EnergyBalance, energy_summary
+from backsim.simulate.limits import Aliases, Bound, Violation, violations
 from backsim.studies.case import Case, Variant
-from backsim.studies.limits import Aliases, Bound, Violation, find_violations, resolve_bounds
+from backsim.studies.limits import resolve_bounds
 
 __all__ = [
     "EnergyBalance",
+    "balance_data",
     "FrictionCurve",
     "Peak",
     "Study",
@@ -43,46 +49,6 @@ __all__ = [
     "evaluate",
     "friction_curve",
 ]
-
-
-@dataclass(frozen=True)
-class EnergyBalance:
-    """Energies [J] over ``[start, end]`` [s]: drawn (``energy_in``), delivered
-    (``energy_mech``, None if the case names no such variable) and lost by kind."""
-
-    start: float
-    end: float
-    energy_in: float
-    energy_mech: float | None
-    losses: Mapping[str, float]
-
-    @property
-    def losses_total(self) -> float:
-        return float(sum(self.losses.values()))
-
-    @property
-    def unaccounted(self) -> float:
-        """``energy_in - energy_mech - losses_total`` [J]: what the listed kinds miss."""
-        return self.energy_in - (self.energy_mech or 0.0) - self.losses_total
-
-    @property
-    def efficiency(self) -> float | None:
-        """``energy_mech / energy_in`` [-], None where undefined."""
-        if self.energy_mech is None or not self.energy_in > 0.0:
-            return None
-        return self.energy_mech / self.energy_in
-
-    def to_dict(self) -> dict[str, object]:
-        return {
-            "start_s": self.start,
-            "end_s": self.end,
-            "energy_in_J": self.energy_in,
-            "energy_mech_J": self.energy_mech,
-            "losses_J": dict(self.losses),
-            "losses_total_J": self.losses_total,
-            "unaccounted_J": self.unaccounted,
-            "efficiency": self.efficiency,
-        }
 
 
 @dataclass(frozen=True)
@@ -135,10 +101,10 @@ class VariantRun:
             "parameters": dict(self.variant.parameters),
             "overrides": list(self.variant.overrides),
         }
-        total = self.total.to_dict()
+        total = balance_data(self.total)
         del total["start_s"], total["end_s"]
         data.update(total)
-        data["phases"] = {name: b.to_dict() for name, b in self.phases.items()}
+        data["phases"] = {name: balance_data(b) for name, b in self.phases.items()}
         data["peaks"] = {p.variable: p.to_dict() for p in self.peaks}
         data["violations"] = [v.to_dict() for v in self.violations]
         data["events"] = len(self.result.events)
@@ -190,7 +156,7 @@ class Study:
             },
             **c.presentation(),
             "build_s": self.build_s,
-            "states": list(self.structure.get("states", [])),
+            "states": list(self.structure.get("states", [])),  # type: ignore[call-overload]
             "variants": {r.name: r.summary() for r in self.runs},
             "comparison": {
                 "baseline": base.name,
@@ -225,15 +191,18 @@ def build_simulator(case: Case, model: Model | None = None, **options: object) -
     )
 
 
-def evaluate(case: Case, variants: Sequence[str] | None = None) -> Study:
+def evaluate(
+    case: Case, variants: Sequence[str] | None = None, *, jit: bool | None = None
+) -> Study:
     """Build the case's inverse model once and run it for each of ``variants`` (names;
-    default: all, in the order of the case file)."""
+    default: all, in the order of the case file). ``jit``: compiled model code (True),
+    the interpreter (False) or automatic (None, see :func:`backsim.build`)."""
     chosen = case.variants if variants is None else tuple(case.variant(n) for n in variants)
-    sim = build_simulator(case)
+    sim = build_simulator(case, jit=jit)
     build_s = float(sim.build_s)
     structure = sim.compilation.report()
     aliases = Aliases.of_flat(sim.compiled.sorted.model.flat)
-    runs = []
+    runs: list[VariantRun] = []
     for variant in chosen:
         try:
             result = sim.run(dict(variant.parameters))
@@ -247,7 +216,7 @@ def evaluate(case: Case, variants: Sequence[str] | None = None) -> Study:
             raise failed from err
         except Interrupted as err:  # its partial results are this variant's
             err.variant = variant.name
-            err.finished = tuple(runs)  # the variants done before: kept by the caller
+            err.finished = tuple(runs)  # type: ignore[attr-defined]  # kept by the caller
             raise
         runs.append(analyse(case, variant, result, build_s, aliases))
     return Study(case, tuple(runs), build_s, MappingProxyType(structure), aliases)
@@ -263,48 +232,32 @@ def analyse(
     """Energies, peaks and violations of one simulated variant. Names that stand for
     the same quantity (``aliases``) are reported once, under the preferred name."""
     names = aliases or Aliases({})
-    s = case.simulation
-    t0, t1 = float(result.time[0]), float(result.time[-1])
-    total = _balance(case, result, max(s.t_start, t0), min(s.t_end, t1))
-    phases = {p.name: _balance(case, result, p.start, p.end) for p in case.phases}
+    r = case.report
+    flows = EnergyFlows(r.energy_in, r.energy_mech, r.losses)
+    phases = {p.name: (p.start, p.end) for p in case.phases}
     shown = dict.fromkeys(names.preferred(n)[0] for n in case.report.peaks)
     peaks = tuple(_peak(result, n, case.unit(n)) for n in shown if n in result)
     bounds = resolve_bounds(case.limits, case.model.variables, result.parameters, names)
-    violations: list[Violation] = []
-    for b in bounds:
-        if b.variable in result:
-            # The output points and every located crossing and extreme.
-            t, y = result.dense(b.variable)
-            violations += find_violations(t, y, b, case.phases)
-    violations.sort(key=lambda v: (v.t_start, v.variable, v.bound.side))
+    summary = energy_summary(result, flows, phases, violations(result, bounds, phases))
     return VariantRun(
         variant=variant,
         result=result,
-        total=total,
-        phases=MappingProxyType(phases),
+        total=summary.total,
+        phases=summary.phases,
         peaks=peaks,
-        violations=tuple(violations),
+        violations=summary.violations,
         build_s=build_s,
         bounds=bounds,
     )
 
 
-def _delta(result: Result, name: str, start: float, end: float) -> float:
-    t, y = result.time, result[name]
-    return float(np.interp(end, t, y) - np.interp(start, t, y))
-
-
-def _balance(case: Case, result: Result, start: float, end: float) -> EnergyBalance:
-    r = case.report
-    return EnergyBalance(
-        start=start,
-        end=end,
-        energy_in=_delta(result, r.energy_in, start, end),
-        energy_mech=None if r.energy_mech is None else _delta(result, r.energy_mech, start, end),
-        losses=MappingProxyType(
-            {kind: _delta(result, var, start, end) for kind, var in r.losses.items()}
-        ),
-    )
+def balance_data(balance: EnergyBalance) -> dict[str, object]:
+    """``balance.to_dict()`` with the case's name for the energy delivered
+    (``energy_mech_J``, as in ``summary.json``), in the same order."""
+    return {
+        ("energy_mech_J" if key == "energy_out_J" else key): value
+        for key, value in balance.to_dict().items()
+    }
 
 
 def _peak(result: Result, name: str, unit: str) -> Peak:

@@ -211,7 +211,7 @@ def comparison_figure(study: Study) -> Figure:
     for kind in kinds:
         vals = np.array(
             [
-                (r.total.energy_mech or 0.0) if kind == "mechanical" else r.total.losses[kind]
+                (r.total.energy_out or 0.0) if kind == "mechanical" else r.total.losses[kind]
                 for r in study.runs
             ]
         )

@@ -17,6 +17,13 @@ folder either holds a complete study or says it does not. A study type whose res
 come in while it runs (a sweep's parts) writes them in :meth:`compute` through the same
 folder.
 
+Two optional pieces serve a study that a command runs: ``run(show=...)`` hands the
+outcome to the caller as soon as it is computed, before the files are written (the
+command prints its tables while the figures are drawn); :meth:`StudyType.keep` is
+called when computing, showing or writing fails or is stopped, and may keep what is
+finished (``compare`` keeps the time series of the variants simulated to the end and
+the results of the interrupted one up to the interrupt). By default nothing is kept.
+
 Registering a type (:func:`register`) lets callers find it by name (:func:`study_type`,
 which refuses an unknown name with the list of known ones). ``docs/study-types.md``
 walks through a complete new type.
@@ -24,15 +31,17 @@ walks through a complete new type.
 
 from __future__ import annotations
 
+import importlib
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, ClassVar, Generic, TypeVar
 
+from backsim.errors import BacksimError
 from backsim.io import OutputFolder
 from backsim.studies.case import Case, CaseError
 
-__all__ = ["StudyType", "register", "registered", "study_type"]
+__all__ = ["BUILT_IN", "StudyType", "register", "registered", "study_type"]
 
 SettingsT = TypeVar("SettingsT")
 OutcomeT = TypeVar("OutcomeT")
@@ -89,55 +98,97 @@ class StudyType(ABC, Generic[SettingsT, OutcomeT]):
         :mod:`backsim.studies.outputs`), PNG figures only if ``figures``; the marker
         file last. Returns the paths written, in the order a listing shows them."""
 
+    def keep(self, error: BaseException, folder: OutputFolder, outcome: OutcomeT | None) -> None:
+        """Keep what is finished after :meth:`compute`, ``show`` or :meth:`write` failed
+        with ``error`` (a :class:`~backsim.errors.BacksimError` or a stop by the user,
+        :class:`~backsim.interrupts.Interrupted`); called by :meth:`run` before the error
+        propagates.
+
+        ``outcome`` is the computed outcome, or None if :meth:`compute` did not finish.
+        An override may write into ``folder`` (``folder.write_now(...)`` for files kept
+        beside the previous complete study; staged files and ``folder.commit()`` for an
+        incomplete folder without the marker), say what it kept on the error (an
+        Interrupted's ``kept``) or raise a replacement error that says where the files
+        are. The default keeps nothing: the folder stays as it was.
+        """
+
     def run(
         self,
         case: Case,
         out: str | Path,
         *,
         figures: bool = True,
+        show: Callable[[OutcomeT], None] | None = None,
         **overrides: Any,
     ) -> tuple[OutcomeT, list[Path]]:
         """Read the settings, compute and write the study into folder ``out``.
 
         The folder is locked against a second backsim command and staged: its files
         appear, complete, when the study is done (the marker last); a failure or a stop
-        leaves the previous complete study or no marker. Returns the outcome and the
-        paths written.
+        leaves the previous complete study or no marker, plus what :meth:`keep` keeps.
+        ``show``, if given, is called with the outcome once it is computed, before the
+        files are written. Returns the outcome and the paths written.
         """
         table = case.studies.get(self.name, {})
         settings = self.read_settings(case, table, overrides)
         with OutputFolder(Path(out), marker=self.marker) as folder:
-            outcome = self.compute(case, settings, folder)
-            written = self.write(outcome, folder, figures=figures)
+            outcome: OutcomeT | None = None
+            try:
+                outcome = self.compute(case, settings, folder)
+                if show is not None:
+                    show(outcome)
+                written = self.write(outcome, folder, figures=figures)
+            except (BacksimError, KeyboardInterrupt) as err:
+                self.keep(err, folder, outcome)
+                raise
             folder.commit()
         return outcome, written
 
 
 #: The study types by name, in the order they were registered.
 _REGISTRY: dict[str, StudyType[Any, Any]] = {}
+#: backsim's own study types and the module that registers each: imported on first
+#: use, so that reading a case does not pull in every study's dependencies.
+BUILT_IN: Mapping[str, str] = {
+    "compare": "backsim.studies.compare",
+    "sweep": "backsim.studies.sweep",
+    "optimize": "backsim.studies.optimize",
+}
 
 
 def register(study: StudyType[Any, Any]) -> StudyType[Any, Any]:
-    """Make ``study`` known by its name (``[study.NAME]`` tables, :func:`study_type`);
-    returns it. Registering a second type under a taken name is a ``ValueError``."""
+    """Make ``study`` known by its name (:func:`study_type`); returns it.
+
+    The same class registered again (a module reloaded, a notebook cell run twice)
+    replaces the first; another class under a taken name is a ``ValueError``."""
     name = study.name
-    if name in _REGISTRY and type(_REGISTRY[name]) is not type(study):
-        raise ValueError(f"a study type named {name!r} is registered already")
+    old = _REGISTRY.get(name)
+    if old is not None and _qualified(type(old)) != _qualified(type(study)):
+        raise ValueError(
+            f"a study type named {name!r} is registered already ({_qualified(type(old))}); "
+            "give the new one another name"
+        )
     _REGISTRY[name] = study
     return study
 
 
+def _qualified(cls: type) -> str:
+    return f"{cls.__module__}.{cls.__qualname__}"
+
+
 def registered() -> tuple[str, ...]:
-    """The names of the registered study types."""
-    return tuple(_REGISTRY)
+    """The names of the registered study types (backsim's own first)."""
+    return tuple(dict.fromkeys([*BUILT_IN, *_REGISTRY]))
 
 
 def study_type(name: str, case: Case | None = None) -> StudyType[Any, Any]:
     """The registered study type called ``name``; a :class:`CaseError` (naming the
     case's ``study.NAME`` table, if ``case`` is given) when there is none."""
+    if name not in _REGISTRY and name in BUILT_IN:
+        importlib.import_module(BUILT_IN[name])  # registers it
     try:
         return _REGISTRY[name]
     except KeyError:
-        known = ", ".join(_REGISTRY) or "none"
+        known = ", ".join(registered())
         path = case.path if case is not None else Path("<no case>")
         raise CaseError(path, f"study.{name}", "no such study type", f"one of {known}") from None

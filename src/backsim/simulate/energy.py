@@ -1,0 +1,252 @@
+"""Energy balances of a run: energy drawn, delivered and lost by kind, in total and per phase.
+
+The energies are the model's own cumulated energy variables [J] (states integrated with
+the model, :mod:`backsim.library.energy`), so a balance is the *difference* of each one
+between the bounds of an interval, linearly interpolated on the output grid: it closes to
+the integrator's tolerance, not to a quadrature error of the grid. Which variable is the
+energy drawn, which the energy delivered and which the losses is an
+:class:`~backsim.library.energy.EnergyFlows`: declared by the model, given by the caller
+or, in a study, by the case file's ``[report]``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from backsim.errors import BacksimError
+from backsim.library.energy import EnergyFlows
+from backsim.model.component import Component
+from backsim.model.model import Model
+from backsim.simulate.inputs import did_you_mean
+from backsim.simulate.limits import Phases, Violation
+from backsim.units import UnitError, same_dimension
+
+if TYPE_CHECKING:
+    from backsim.simulate.result import Result
+
+__all__ = [
+    "EnergyBalance",
+    "EnergyFlowError",
+    "EnergySummary",
+    "declared_flows",
+    "energy_balance",
+    "energy_summary",
+]
+
+
+class EnergyFlowError(BacksimError, ValueError):
+    """The energies of a summary are not known (the model declares none and none are
+    given) or name variables that are not cumulated energies of the run."""
+
+
+@dataclass(frozen=True)
+class EnergyBalance:
+    """Energies [J] over ``[start, end]`` [s]: drawn (``energy_in``), delivered
+    (``energy_out``, None if none is metered) and lost by kind (``losses``)."""
+
+    start: float
+    end: float
+    energy_in: float
+    energy_out: float | None
+    losses: Mapping[str, float]
+
+    @property
+    def losses_total(self) -> float:
+        """The sum of the losses [J]."""
+        return float(sum(self.losses.values()))
+
+    @property
+    def unaccounted(self) -> float:
+        """``energy_in - energy_out - losses_total`` [J]: what the listed kinds miss."""
+        return self.energy_in - (self.energy_out or 0.0) - self.losses_total
+
+    @property
+    def efficiency(self) -> float | None:
+        """``energy_out / energy_in`` [-], None where undefined."""
+        if self.energy_out is None or not self.energy_in > 0.0:
+            return None
+        return self.energy_out / self.energy_in
+
+    def to_dict(self) -> dict[str, object]:
+        """Plain data, SI units in the keys."""
+        return {
+            "start_s": self.start,
+            "end_s": self.end,
+            "energy_in_J": self.energy_in,
+            "energy_out_J": self.energy_out,
+            "losses_J": dict(self.losses),
+            "losses_total_J": self.losses_total,
+            "unaccounted_J": self.unaccounted,
+            "efficiency": self.efficiency,
+        }
+
+    def row(self) -> dict[str, object]:
+        """One row of a table: :meth:`to_dict` with a column ``loss_KIND_J`` per loss."""
+        data = self.to_dict()
+        losses = data.pop("losses_J")
+        assert isinstance(losses, dict)
+        out = {k: data[k] for k in ("start_s", "end_s", "energy_in_J", "energy_out_J")}
+        out.update({f"loss_{kind}_J": value for kind, value in losses.items()})
+        out.update({k: data[k] for k in ("losses_total_J", "unaccounted_J", "efficiency")})
+        return out
+
+
+def _delta(result: Result, name: str, start: float, end: float) -> float:
+    """Change of ``name`` over ``[start, end]``, linearly interpolated on the grid."""
+    t, y = result.time, result[name]
+    return float(np.interp(end, t, y) - np.interp(start, t, y))
+
+
+def energy_balance(result: Result, flows: EnergyFlows, start: float, end: float) -> EnergyBalance:
+    """The balance of ``flows`` in ``result`` over ``[start, end]`` [s]."""
+    out = flows.energy_out
+    return EnergyBalance(
+        start=start,
+        end=end,
+        energy_in=_delta(result, flows.energy_in, start, end),
+        energy_out=None if out is None else _delta(result, out, start, end),
+        losses=MappingProxyType(
+            {kind: _delta(result, var, start, end) for kind, var in flows.losses.items()}
+        ),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class EnergySummary:
+    """What a run did with energy: the balance over the whole run (``total``) and over
+    each phase (name -> balance), and the limit violations, each naming its phases.
+
+    ``repr()`` is a small table; :meth:`to_frame` a :class:`pandas.DataFrame` with one
+    row per interval; :meth:`to_dict` plain data (SI units in the keys).
+    """
+
+    total: EnergyBalance
+    phases: Mapping[str, EnergyBalance] = field(default_factory=dict)
+    violations: tuple[Violation, ...] = ()
+    flows: EnergyFlows | None = None
+
+    def __iter__(self) -> Iterator[tuple[str, EnergyBalance]]:
+        """``("total", balance)``, then each phase's."""
+        yield "total", self.total
+        yield from self.phases.items()
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "total": self.total.to_dict(),
+            "phases": {name: b.to_dict() for name, b in self.phases.items()},
+            "violations": [v.to_dict() for v in self.violations],
+        }
+
+    def to_frame(self) -> Any:
+        """One row per interval (``total``, then the phases), columns as
+        :meth:`EnergyBalance.row`."""
+        import pandas as pd
+
+        rows = dict(self)
+        frame = pd.DataFrame([b.row() for b in rows.values()], index=list(rows))
+        frame.index.name = "interval"
+        return frame
+
+    def __repr__(self) -> str:
+        columns = dict(self)
+        kinds = list(self.total.losses)
+        rows: list[tuple[str, list[float | None], str]] = [
+            ("energy in [J]", [b.energy_in for b in columns.values()], "{:.6g}"),
+        ]
+        if self.total.energy_out is not None:
+            rows.append(("energy out [J]", [b.energy_out for b in columns.values()], "{:.6g}"))
+        rows += [
+            (f"loss: {k} [J]", [b.losses.get(k) for b in columns.values()], "{:.6g}") for k in kinds
+        ]
+        if kinds:
+            rows.append(("losses, total [J]", [b.losses_total for b in columns.values()], "{:.6g}"))
+            rows.append(("unaccounted [J]", [b.unaccounted for b in columns.values()], "{:.3g}"))
+        if self.total.energy_out is not None:
+            eff = [None if b.efficiency is None else 100 * b.efficiency for b in columns.values()]
+            rows.append(("efficiency [%]", eff, "{:.4g}"))
+        head = [""] + [f"{name} ({b.start:g}-{b.end:g} s)" for name, b in columns.items()]
+        body = [
+            [label, *("-" if v is None else fmt.format(v) for v in values)]
+            for label, values, fmt in rows
+        ]
+        widths = [max(len(r[i]) for r in [head, *body]) for i in range(len(head))]
+        lines = ["EnergySummary"]
+        for r in [head, *body]:
+            cells = [r[0].ljust(widths[0])] + [c.rjust(w) for c, w in zip(r[1:], widths[1:])]
+            lines.append("  " + "  ".join(cells).rstrip())
+        n = len(self.violations)
+        lines.append(f"  {n} limit violation{'s' if n != 1 else ''}" + (":" if n else ""))
+        lines += [f"    {v.describe()}" for v in self.violations]
+        return "\n".join(lines)
+
+
+def energy_summary(
+    result: Result,
+    flows: EnergyFlows,
+    phases: Phases | None = None,
+    violations: tuple[Violation, ...] = (),
+) -> EnergySummary:
+    """The balances of ``flows`` in ``result``: over the whole run (its first to its last
+    time) and over each of ``phases`` (name -> (start, end) [s]).
+
+    Raises
+    ------
+    EnergyFlowError
+        A variable of ``flows`` is not in the result or not an energy (J).
+    """
+    for name in flows.names():
+        if name not in result:
+            raise EnergyFlowError(
+                f"summary: the energy {name!r} is not a variable of the run"
+                + did_you_mean(name, result)
+            )
+        unit = result.units.get(name, "")
+        try:
+            energy = same_dimension(unit, "J")
+        except UnitError:
+            energy = False
+        if not energy:
+            raise EnergyFlowError(
+                f"summary: {name} is in {unit or '1'}, not an energy: name a cumulated "
+                "energy variable (in J), such as an EnergyMeter's E"
+            )
+    t = result.time
+    if not len(t):
+        raise EnergyFlowError("summary: the run recorded no points")
+    total = energy_balance(result, flows, float(t[0]), float(t[-1]))
+    by_phase = {
+        name: energy_balance(result, flows, start, end)
+        for name, (start, end) in (phases or {}).items()
+    }
+    return EnergySummary(total, MappingProxyType(by_phase), violations, flows)
+
+
+def declared_flows(model: Model) -> EnergyFlows | None:
+    """The energy flows ``model`` declares: those of its system component
+    (``energy_flows``), else those of the one sub-component that declares them (named
+    from the system). None if none declares any, or several sub-components do."""
+    own = _flows_of(model.system)
+    if own is not None:
+        return own
+    found = [
+        flows.under(c.path_or_name)
+        for c in _descendants(model.system)
+        if (flows := _flows_of(c)) is not None
+    ]
+    return found[0] if len(found) == 1 else None
+
+
+def _flows_of(component: Component) -> EnergyFlows | None:
+    flows = getattr(component, "energy_flows", None)
+    return flows if isinstance(flows, EnergyFlows) else None
+
+
+def _descendants(component: Component) -> Iterator[Component]:
+    for child in component.children():
+        yield child
+        yield from _descendants(child)

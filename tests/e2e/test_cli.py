@@ -215,7 +215,7 @@ def test_a_run_that_fails_keeps_its_results_up_to_the_failure(tmp_path: Path) ->
 
     frame = pd.read_csv(partial)
     assert 1.1 < frame["time [s]"].iloc[-1] < 1.2
-    assert frame.notna().all().all()
+    assert frame.drop(columns="jump").notna().all().all()  # jump: empty but at jumps
 
 
 def test_check_reports_the_relative_degree_found_after_a_cancellation(

@@ -34,6 +34,9 @@ from conftest import SERVO_CASE
 if sys.platform == "win32":
     pytest.skip("POSIX signals and process groups", allow_module_level=True)
 
+#: Every test here runs backsim commands as subprocesses and signals them: slow.
+pytestmark = pytest.mark.slow
+
 CASE = SERVO_CASE
 #: Longest wait for anything (a hang guard, never a verdict) [s].
 GUARD_S = 120.0
@@ -418,7 +421,6 @@ def designs(rows: list[dict[str, Any]]) -> list[tuple[tuple[str, float], ...]]:
     return [tuple(sorted(r["design"].items())) for r in rows]
 
 
-@pytest.mark.slow
 @linux_only
 @SIGNALS
 def test_optimize_keeps_its_evaluations_and_reuses_them(

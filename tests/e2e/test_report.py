@@ -104,6 +104,7 @@ def test_report_contents_of_a_compare_folder(compare_folder: Path) -> None:
 
 
 @needs_chromium
+@pytest.mark.slow
 def test_report_renders_in_a_headless_browser(
     compare_report: tuple[Path, str, str], tmp_path: Path
 ) -> None:

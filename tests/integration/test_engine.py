@@ -277,6 +277,7 @@ def test_dc_motor_with_ball_screw_forward_at_tight_tolerance() -> None:
 # -- what the solver says stays off the terminal -----------------------------------------
 
 
+@pytest.mark.slow
 def test_main_command_prints_no_solver_text_on_stderr(tmp_path: Path) -> None:
     done = subprocess.run(
         [sys.executable, "-m", "backsim.cli", "compare", str(CASE), "--out", str(tmp_path)],

@@ -187,6 +187,7 @@ def short_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int, str,
     return out, code, stdout, data
 
 
+@pytest.mark.slow
 def test_short_optimization_beats_table2_without_violation(short_run) -> None:  # type: ignore[no-untyped-def]
     _, _, _, data = short_run
     assert OPTIMUM_KEYS <= set(data)

@@ -151,6 +151,7 @@ def big(case: Any, design: Design, tmp_path_factory: pytest.TempPathFactory) -> 
 # -- a 200-variant sweep, interrupted and resumed --------------------------------------
 
 
+@pytest.mark.slow
 def test_the_200_variant_sweep_completes(big: dict[str, Any], design: Design) -> None:
     t = big["outcome"].table
     assert len(t) == N
@@ -168,6 +169,7 @@ def test_the_200_variant_sweep_completes(big: dict[str, Any], design: Design) ->
     assert t["worker"].nunique() >= 2  # two processes took part
 
 
+@pytest.mark.slow
 def test_the_interrupted_sweep_kept_what_was_done(big: dict[str, Any]) -> None:
     first = big["first"]
     assert first["killed"], "no worker was killed"
@@ -175,6 +177,7 @@ def test_the_interrupted_sweep_kept_what_was_done(big: dict[str, Any]) -> None:
     assert len(first["ids"]) == first["done"] == len(set(first["ids"]))
 
 
+@pytest.mark.slow
 def test_the_resumed_sweep_ran_only_the_rest(big: dict[str, Any]) -> None:
     first, outcome = big["first"], big["outcome"]
     assert outcome.resumed == first["done"]
@@ -184,6 +187,7 @@ def test_the_resumed_sweep_ran_only_the_rest(big: dict[str, Any]) -> None:
     assert set(first["ids"]) <= set(ids)
 
 
+@pytest.mark.slow
 def test_the_table_matches_evaluate_of_the_same_variants(
     big: dict[str, Any], case: Any, tmp_path: Path
 ) -> None:
@@ -211,6 +215,7 @@ def test_the_table_matches_evaluate_of_the_same_variants(
             assert row[col] == pytest.approx(value, rel=1e-9, abs=1e-12), col
 
 
+@pytest.mark.slow
 def test_dask_cluster_gives_the_same_results(
     big: dict[str, Any], case: Any, design: Design, tmp_path: Path
 ) -> None:

@@ -256,6 +256,7 @@ def _on_grid(result: object, name: str, grid: np.ndarray) -> np.ndarray:
     return y[i]
 
 
+@pytest.mark.slow
 def test_servo_case_runs_a_million_sample_duty_cycle(tmp_path: Path) -> None:
     # The canonical position reference sampled every 1.6 us (1e6 samples), as a measured
     # cycle would be; corners fall between samples.
@@ -308,6 +309,7 @@ def test_a_sampled_table_in_generated_c_code_equals_numpy_interp() -> None:
 
 
 @pytest.mark.skipif(jit.compiler() is None, reason="no C compiler")
+@pytest.mark.slow
 def test_a_sampled_table_in_compiled_code_runs_the_servo_case(tmp_path: Path) -> None:
     t = np.linspace(0.0, 1.6, 20_000)
     path = _case_with_csv(tmp_path, t, np.interp(t, *REFERENCE.T))

@@ -11,6 +11,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -34,6 +35,7 @@ def minimum_phase_systems(draw):  # type: ignore[no-untyped-def]
     return list(b), list(a), r
 
 
+@pytest.mark.slow
 @given(minimum_phase_systems())
 def test_forward_of_backward_reproduces_the_prescribed_output(system):
     b, a, r = system

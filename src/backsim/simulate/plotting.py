@@ -53,7 +53,7 @@ def plot_result(result: Result, names: Sequence[str], *, title: str | None = Non
         for b in result.bounds:
             if b.variable == name:
                 ax.axhline(b.limit, color="0.4", lw=0.8, ls="--")
-        ax.set_ylabel(_label(name, result.units.get(name, "")))
+        ax.set_ylabel(_label(name, result.unit(name)))
         ax.grid(True, lw=0.3)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(title if title is not None else (result.model or ""))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import html
+import re
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -16,7 +17,25 @@ from backsim.simulate.energy import EnergyFlowError, EnergySummary, energy_summa
 from backsim.simulate.inputs import Amount, UnknownNameError, did_you_mean, seconds
 from backsim.simulate.limits import Bound, Violation, violations
 
-__all__ = ["Result", "Extreme"]
+__all__ = ["Result", "Extreme", "per_second_power"]
+
+#: ``der(x)`` or ``der(x,k)``: the k-th time derivative of ``x``.
+_DERIVATIVE = re.compile(r"^der\((?P<name>.+?)(?:,(?P<k>\d+))?\)$")
+#: A unit that ends in ``/s`` or ``/s^n``.
+_PER_SECOND = re.compile(r"^(?P<head>.+)/s(?:\^(?P<n>\d+))?$")
+
+
+def per_second_power(unit: str, k: int) -> str:
+    """``unit`` per ``s^k``, written the way units are written here: ``m`` per ``s^2``
+    is ``m/s^2``, ``m/s`` per ``s`` is ``m/s^2`` (not ``m/s/s``), ``1`` per ``s`` is
+    ``1/s``."""
+    if unit in ("", "1"):
+        return "1/s" if k == 1 else f"1/s^{k}"
+    m = _PER_SECOND.match(unit)
+    if m and "/" not in m.group("head") and "(" not in unit:
+        n = int(m.group("n") or 1) + k
+        return f"{m.group('head')}/s^{n}"
+    return f"{unit}/s" if k == 1 else f"{unit}/s^{k}"
 
 
 @dataclass(frozen=True)
@@ -86,6 +105,29 @@ class Result(Mapping[str, np.ndarray]):
                 f"no variable {name!r} in the result{did_you_mean(name, self.series)}"
             ) from None
 
+    def unit(self, name: str) -> str:
+        """The unit of ``name``; a derivative ``der(x,k)`` has the unit of ``x`` per
+        ``s^k`` (``der(v)`` of ``v`` in m/s: ``m/s^2``). Empty where none is known."""
+        if name == "time":
+            return "s"
+        if name in self.units:
+            return self.units[name]
+        m = _DERIVATIVE.match(name)
+        if not m or m.group("name") not in self.units:
+            return ""
+        return per_second_power(self.units[m.group("name")], int(m.group("k") or 1))
+
+    @property
+    def jumps(self) -> np.ndarray:
+        """Per time point: ``"before"`` / ``"after"`` where ``time`` repeats (the values
+        just before and just after a jump at a source breakpoint or an event), else
+        ``""``. Files carry it as the column ``jump``."""
+        side = np.full(len(self.time), "", dtype=object)
+        twice = np.flatnonzero(np.diff(self.time) == 0.0)
+        side[twice] = "before"
+        side[twice + 1] = "after"
+        return side
+
     def __iter__(self) -> Iterator[str]:
         return iter(self.series)
 
@@ -94,7 +136,8 @@ class Result(Mapping[str, np.ndarray]):
 
     @property
     def table(self):  # type: ignore[no-untyped-def]
-        """All variables as a :class:`pandas.DataFrame` indexed by time [s]."""
+        """All variables as a :class:`pandas.DataFrame` indexed by time [s]. A time that
+        repeats holds the values just before and just after a jump (:attr:`jumps`)."""
         import pandas as pd
 
         df = pd.DataFrame(self.series, index=pd.Index(self.time, name="time"))

@@ -4,52 +4,51 @@ Each writer *stages* its file in an :class:`~backsim.io.OutputFolder` under a re
 path (``"table1/timeseries.csv"``) and returns the path the file will have once the
 folder is committed. Time series carry units: ``name [unit]`` in the CSV header, a
 ``unit`` entry in each Parquet field's metadata (``der(x,k)``: the unit of ``x`` per
-``s^k``). JSON is indented, non-finite floats are written as ``null``.
+``s^k``); a time that repeats (the values before and after a jump) is marked in the
+last column, ``jump``. JSON is indented, non-finite floats are written as ``null``.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import re
 from pathlib import Path
 from typing import Any
 
 from backsim.io import OutputFolder
 
-__all__ = ["json_text", "result_frame", "write_csv", "write_json", "write_parquet", "write_png"]
+__all__ = [
+    "JUMP",
+    "json_text",
+    "result_frame",
+    "write_csv",
+    "write_json",
+    "write_parquet",
+    "write_png",
+]
 
 
-_DER = re.compile(r"^der\((?P<name>.+?)(?:,(?P<k>\d+))?\)$")
-
-
-def _unit_of(name: str, units: dict[str, str]) -> str:
-    """Unit of a result column; ``der(x,k)`` gets the unit of ``x`` per ``s^k``."""
-    if name in units:
-        return units[name]
-    m = _DER.match(name)
-    if not m or m.group("name") not in units:
-        return ""
-    base = units[m.group("name")]
-    k = int(m.group("k") or 1)
-    per = "s" if k == 1 else f"s^{k}"
-    return f"1/{per}" if base in ("1", "") else f"{base}/{per}"
+#: The column that marks repeated times: the values just before and just after a jump
+#: (at a source breakpoint or an event) share their time.
+JUMP = "jump"
 
 
 def _result_series(res: Any) -> tuple[list[str], list[str], list[Any]]:
     names = ["time", *res.keys()]
-    units = ["s", *(_unit_of(n, res.units) for n in res.keys())]
+    units = [res.unit(n) for n in names]
     columns = [res.time, *(res[n] for n in res.keys())]
     return names, units, columns
 
 
 def result_frame(result: Any) -> Any:
-    """The time series of ``result`` as a DataFrame, columns ``name [unit]``."""
+    """The time series of ``result`` as a DataFrame, columns ``name [unit]``, and last
+    the column ``jump``: ``before`` / ``after`` on the two rows of a repeated time,
+    empty elsewhere (:attr:`backsim.simulate.result.Result.jumps`)."""
     import pandas as pd
 
     names, units, columns = _result_series(result)
     header = [f"{n} [{u}]" if u else n for n, u in zip(names, units, strict=True)]
-    return pd.DataFrame(dict(zip(header, columns, strict=True)))
+    return pd.DataFrame({**dict(zip(header, columns, strict=True)), JUMP: result.jumps})
 
 
 def write_csv(result: Any, folder: OutputFolder, relative: str, *, now: bool = False) -> Path:
@@ -70,10 +69,10 @@ def write_parquet(run: Any, folder: OutputFolder, relative: str) -> Path:
     fields = [
         pa.field(n, pa.float64(), metadata={"unit": u}) for n, u in zip(names, units, strict=True)
     ]
-    table = pa.table(
-        [pa.array(c, type=pa.float64()) for c in columns],
-        schema=pa.schema(fields, metadata={"variant": run.name}),
-    )
+    fields.append(pa.field(JUMP, pa.string()))
+    arrays = [pa.array(c, type=pa.float64()) for c in columns]
+    arrays.append(pa.array(list(run.result.jumps), type=pa.string()))
+    table = pa.table(arrays, schema=pa.schema(fields, metadata={"variant": run.name}))
     return folder.write(relative, lambda tmp: pq.write_table(table, tmp))
 
 

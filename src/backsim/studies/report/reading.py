@@ -213,7 +213,9 @@ def read_series(path: Path, run: str) -> SeriesData:
             units[f.name] = f.metadata[b"unit"].decode()
     with shape_of(path):  # a column of text, say
         columns = {
-            n: np.asarray(table.column(n).to_numpy(), dtype=float) for n in table.column_names
+            n: np.asarray(table.column(n).to_numpy(), dtype=float)
+            for n in table.column_names
+            if n != "jump"  # before/after marks of repeated times: text, not a series
         }
     time = columns.pop("time", None)
     if time is None:

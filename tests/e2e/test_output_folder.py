@@ -62,6 +62,7 @@ def _digest(folder: Path) -> dict[str, str]:
     }
 
 
+@pytest.mark.slow
 def test_two_concurrent_compares_into_one_folder(tmp_path: Path) -> None:
     out = tmp_path / "out"
     a = _backsim("compare", str(SERVO), "--no-figures", "--out", str(out))
@@ -77,6 +78,7 @@ def test_two_concurrent_compares_into_one_folder(tmp_path: Path) -> None:
     assert set(energies) == {"table1", "table2"}
 
 
+@pytest.mark.slow
 def test_a_run_killed_midway_leaves_the_previous_result(tmp_path: Path) -> None:
     out = tmp_path / "out"
     first = _backsim("run", str(SERVO), "--no-figures", "--out", str(out))

@@ -20,7 +20,10 @@ flow inside one module.
 
 from __future__ import annotations
 
-__all__ = ["BacksimError", "BacksimWarning"]
+import difflib
+from collections.abc import Iterable
+
+__all__ = ["BacksimError", "BacksimWarning", "did_you_mean"]
 
 
 class BacksimError(Exception):
@@ -31,3 +34,24 @@ class BacksimError(Exception):
 
 class BacksimWarning(UserWarning):
     """A warning of backsim: the run goes on, the message says what to look at."""
+
+
+def did_you_mean(name: str, choices: Iterable[str]) -> str:
+    """The hint a message ends with for a misspelled ``name``.
+
+    Parameters
+    ----------
+    name:
+        The name as the user wrote it (``"A_q"``).
+    choices:
+        The names that would have been understood.
+
+    Returns
+    -------
+    str
+        ``"; did you mean A_p or A_r?"`` with the up to three ``choices`` closest to
+        ``name`` (closest first), or ``""`` when none is close, so a message reads
+        ``f"unknown parameter {name!r}{did_you_mean(name, names)}"`` either way.
+    """
+    close = difflib.get_close_matches(name, [str(c) for c in choices], n=3, cutoff=0.6)
+    return f"; did you mean {' or '.join(close)}?" if close else ""

@@ -59,16 +59,27 @@ class Interrupted(KeyboardInterrupt):
     A :class:`KeyboardInterrupt`: ``except Exception`` (the simulator's retries, a
     study's "a failed variant is a row" handlers) lets it through. ``partial``: the
     results up to the interrupt (a simulation's :class:`~backsim.simulate.result.Result`)
-    or None; ``variant``: the name of what was running, where known; ``kept``: what was
-    kept, in words, for the one-line message of the command.
+    or None; ``variant``: the name of the case variant that was running, where a study
+    knows it (else None); ``finished``: what the study had finished before the stop (its
+    per-variant runs, in order), for the caller to keep; ``kept``: what was kept, in
+    words, for the one-line message of the command.
     """
 
-    def __init__(self, signum: int, kept: str = "", *, partial: object = None) -> None:
+    def __init__(
+        self,
+        signum: int,
+        kept: str = "",
+        *,
+        partial: object = None,
+        variant: str | None = None,
+        finished: tuple[object, ...] = (),
+    ) -> None:
         super().__init__(signum)
         self.signum = int(signum)
         self.kept = kept
         self.partial = partial
-        self.variant = ""
+        self.variant: str | None = variant
+        self.finished: tuple[object, ...] = finished
 
     @property
     def signal_name(self) -> str:

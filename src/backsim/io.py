@@ -43,14 +43,18 @@ from types import TracebackType
 from backsim.errors import BacksimError
 
 __all__ = [
+    "LOCK",
+    "FolderInTheWayError",
     "OUTPUT_FILES",
     "OutputFolder",
     "OutputFolderError",
     "atomic_write",
     "inside",
     "is_output_file",
+    "lock_folder",
     "name_problem",
     "prepare_folder",
+    "unlock_folder",
 ]
 
 #: Names of the files and folders backsim writes at the top of an output folder; no
@@ -89,11 +93,17 @@ RUN_FILES = frozenset(
 #: The longest name accepted for a file or folder made from a user's name.
 MAX_NAME = 64
 _NAME = re.compile(r"^[A-Za-z0-9_-](?:[A-Za-z0-9_.-]*[A-Za-z0-9_-])?$")
-_LOCK = ".backsim.lock"
+#: The lock file of an output folder (:func:`lock_folder`).
+LOCK = ".backsim.lock"
 #: The largest record of a folder's files read (a run writes a few kilobytes).
 MAX_RECORD_BYTES = 1024 * 1024
 _FILES = ".backsim-files.json"
 _STAGING = ".staging-"
+
+
+class FolderInTheWayError(BacksimError, IsADirectoryError):
+    """A folder stands where a file is to be written (``filename`` is the path); an
+    ``IsADirectoryError`` for callers that catch that."""
 
 
 class OutputFolderError(BacksimError, OSError):
@@ -195,13 +205,13 @@ def _umask() -> int:
     return mask
 
 
-def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
+def atomic_write(path: Path, write: Callable[[Path], object]) -> Path:
     """Write ``path`` through ``write(tmp)`` on a temporary file in the same folder, then
     rename it into place: the file is complete or absent (an old one untouched). The
     file gets the permissions a new file of the user gets (0666 less the umask). A
     link at ``path`` is replaced, its target untouched."""
     if path.is_dir() and not path.is_symlink():
-        raise IsADirectoryError(
+        raise FolderInTheWayError(
             errno.EISDIR, "a folder is in the way of this file; remove or rename it", str(path)
         )
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -218,6 +228,66 @@ def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
     return path
 
 
+def lock_folder(root: Path) -> int:
+    """Lock the output folder ``root`` (an existing folder) against every other backsim
+    command writing there: a ``compare``, a ``sweep`` or an ``optimize``, whichever
+    holds it, excludes the others. Returns the lock's file descriptor, for
+    :func:`unlock_folder`.
+
+    The lock is an advisory lock (``flock``) on ``root/.backsim.lock`` (:data:`LOCK`),
+    which records the holder's process id. A link, or a hard-linked file, in its place
+    is removed first: backsim never writes through a link (a crafted folder could aim
+    it at any file). Where there is no ``fcntl`` (Windows) nothing is locked.
+
+    Raises
+    ------
+    OutputFolderError
+        The lock file cannot be written, is a folder, or another command holds the lock
+        (the message gives its process id).
+    """
+    path = root / LOCK
+    hard_linked = path.is_file() and not path.is_symlink() and path.stat().st_nlink > 1
+    if hard_linked or path.is_symlink() or (path.exists() and not path.is_file()):
+        if path.is_dir() and not path.is_symlink():
+            raise OutputFolderError(root, f"{LOCK} is a folder; remove it")
+        path.unlink()
+    flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+    try:
+        fd = os.open(path, flags, 0o666 & ~_umask())
+    except OSError as err:
+        raise OutputFolderError(
+            root, f"cannot be written ({err.strerror or err}); name a writable folder"
+        ) from None
+    try:
+        import fcntl
+    except ImportError:  # Windows: no advisory lock; the staging still holds
+        return fd
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip() or "?"
+        os.close(fd)
+        raise OutputFolderError(
+            root,
+            f"another backsim command (pid {holder}) is writing into this folder; "
+            "wait for it to finish or name another --out",
+        ) from None
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+    return fd
+
+
+def unlock_folder(fd: int) -> None:
+    """Release the lock :func:`lock_folder` returned (and close its descriptor)."""
+    try:
+        import fcntl
+
+        fcntl.flock(fd, fcntl.LOCK_UN)
+    except ImportError:  # no fcntl: nothing was locked
+        pass
+    os.close(fd)
+
+
 class OutputFolder:
     """The output folder of one command: locked, staged, committed whole.
 
@@ -228,6 +298,12 @@ class OutputFolder:
         when it is a file, cannot be written, or another backsim command holds it.
     marker : str
         The file whose presence says the folder is complete (``"summary.json"``).
+    staged : bool
+        Stage the files and move them in at :meth:`commit` (True, the default); False
+        for a study with its own documented scheme of complete files written as it
+        runs (the sweep's parts, :mod:`backsim.studies.sweep.files`): the folder is
+        checked and locked the same way, but :meth:`write` writes into it at once and
+        :meth:`commit` removes nothing.
 
     Use it as a context manager: entering checks and locks the folder; files are
     written with :meth:`write` / :meth:`write_text` (into the staging folder) and
@@ -236,9 +312,10 @@ class OutputFolder:
     :meth:`write_now` (partial results of a failed run) go in directly.
     """
 
-    def __init__(self, root: Path, *, marker: str) -> None:
+    def __init__(self, root: Path, *, marker: str, staged: bool = True) -> None:
         self.root = Path(root)
         self.marker = marker
+        self.staged = staged
         self._staging: Path | None = None
         self._lock_fd: int | None = None
         self._staged: list[str] = []
@@ -263,9 +340,10 @@ class OutputFolder:
     def open(self) -> None:
         """Check, create and lock the folder; clean what killed runs left behind."""
         self._created = prepare_folder(self.root)
-        self._lock()
+        self._lock_fd = lock_folder(self.root)
         self._clean_stale()
-        self._staging = Path(tempfile.mkdtemp(prefix=_STAGING, dir=self.root))
+        if self.staged:
+            self._staging = Path(tempfile.mkdtemp(prefix=_STAGING, dir=self.root))
 
     def close(self) -> None:
         """Discard the staging folder (if not committed) and release the lock; a folder
@@ -274,55 +352,15 @@ class OutputFolder:
             shutil.rmtree(self._staging, ignore_errors=True)
             self._staging = None
         if self._created and not (self._committed or self._kept):
-            for name in (_LOCK, _FILES):
+            for name in (LOCK, _FILES):
                 (self.root / name).unlink(missing_ok=True)
             try:
                 self.root.rmdir()
             except OSError:  # something else was put there meanwhile: leave it
                 pass
         if self._lock_fd is not None:
-            try:
-                import fcntl
-
-                fcntl.flock(self._lock_fd, fcntl.LOCK_UN)
-            except ImportError:  # no fcntl: nothing was locked
-                pass
-            os.close(self._lock_fd)
+            unlock_folder(self._lock_fd)
             self._lock_fd = None
-
-    def _lock(self) -> None:
-        path = self.root / _LOCK
-        hard_linked = path.is_file() and not path.is_symlink() and path.stat().st_nlink > 1
-        if hard_linked or path.is_symlink() or (path.exists() and not path.is_file()):
-            # Never write through a link (a crafted folder could aim it at any file).
-            if path.is_dir() and not path.is_symlink():
-                raise OutputFolderError(self.root, f"{_LOCK} is a folder; remove it")
-            path.unlink()
-        flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
-        try:
-            fd = os.open(path, flags, 0o666 & ~_umask())
-        except OSError as err:
-            raise OutputFolderError(
-                self.root, f"cannot be written ({err.strerror or err}); name a writable folder"
-            ) from None
-        try:
-            import fcntl
-        except ImportError:  # Windows: no advisory lock; the staging still holds
-            self._lock_fd = fd
-            return
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip() or "?"
-            os.close(fd)
-            raise OutputFolderError(
-                self.root,
-                f"another backsim command (pid {holder}) is writing into this folder; "
-                "wait for it to finish or name another --out",
-            ) from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-        self._lock_fd = fd
 
     def _clean_stale(self) -> None:
         """Remove staging folders and temporary files of backsim's own files left by
@@ -345,15 +383,17 @@ class OutputFolder:
     # -- writing -----------------------------------------------------------------------
 
     def _staged_path(self, relative: str) -> Path:
+        if not self.staged:
+            return self.final(relative)
         if self._staging is None:
-            raise RuntimeError("OutputFolder used outside its 'with' block")
+            raise AssertionError("OutputFolder used outside its 'with' block")
         return inside(self._staging, relative)
 
     def final(self, relative: str) -> Path:
         """Where ``relative`` lies once committed (under ``root``, proven)."""
         return inside(self.root, relative)
 
-    def write(self, relative: str, write: Callable[[Path], None]) -> Path:
+    def write(self, relative: str, write: Callable[[Path], object]) -> Path:
         """Stage ``relative`` (a path under the folder) through ``write(path)``; returns
         the path it will have once committed."""
         path = self._staged_path(relative)
@@ -366,7 +406,7 @@ class OutputFolder:
         """Stage a text file (UTF-8)."""
         return self.write(relative, lambda p: p.write_text(text, encoding="utf-8"))
 
-    def write_now(self, relative: str, write: Callable[[Path], None]) -> Path:
+    def write_now(self, relative: str, write: Callable[[Path], object]) -> Path:
         """Write ``relative`` into the folder at once (not staged): for partial results
         of a failed run, kept beside the previous complete contents."""
         path = self.final(relative)
@@ -398,8 +438,11 @@ class OutputFolder:
     def commit(self) -> None:
         """Move the staged files into the folder, the marker last; remove the files of
         the previous run that this one did not write."""
+        if not self.staged:  # the files are in place already (the study's own scheme)
+            self._committed = True
+            return
         if self._staging is None:
-            raise RuntimeError("OutputFolder.commit outside its 'with' block")
+            raise AssertionError("OutputFolder.commit outside its 'with' block")
         new = list(self._staged)
         old = self._previous()
         # The marker goes first, so that no reader takes the mix below for a result.

@@ -19,16 +19,16 @@ Example
 
 from __future__ import annotations
 
-import difflib
 import functools
 import math
 import re
 from typing import Any
 
-from backsim.errors import BacksimError
+from backsim.errors import BacksimError, did_you_mean
 
 __all__ = [
     "MAX_POWER",
+    "FrequencyUnitError",
     "UnitError",
     "convert",
     "dimension",
@@ -36,13 +36,18 @@ __all__ = [
     "parse_unit",
     "registry",
     "same_dimension",
+    "split_quantity",
     "to_si",
+    "to_unit",
 ]
 
 #: The largest magnitude of a power in a unit expression (``m^3``, ``s^-2``).
 MAX_POWER = 9
 #: The longest unit or quantity string read (a guard, not a limit anyone meets).
 MAX_LENGTH = 200
+
+#: The units a misspelled unit name is compared with for the "did you mean" hint.
+_COMMON_UNITS = ("m", "mm", "s", "kg", "N", "Pa", "bar")
 
 _NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _QUANTITY = re.compile(rf"^\s*(?P<number>{_NUMBER})\s*(?P<unit>.*?)\s*$")
@@ -59,10 +64,15 @@ class UnitError(BacksimError, ValueError):
     ``text`` is the string as given; the message says what is wrong and what is meant.
     """
 
-    def __init__(self, text: str, problem: str) -> None:
+    def __init__(self, text: str, problem: str, message: str = "") -> None:
         self.text = text
         self.problem = problem
-        super().__init__(f"{text!r}: {problem}")
+        super().__init__(message or f"{text!r}: {problem}")
+
+
+class FrequencyUnitError(UnitError):
+    """Hz given where rad/s is meant, or the reverse: pint takes 1 Hz for 1 rad/s, but
+    the two differ by 2*pi, so :func:`to_unit` refuses the one for the other."""
 
 
 @functools.lru_cache(maxsize=1)
@@ -70,7 +80,7 @@ def registry() -> Any:
     """The one pint ``UnitRegistry`` of backsim (``Ohm`` accepted as ``ohm``)."""
     import pint
 
-    reg = pint.UnitRegistry()
+    reg: Any = pint.UnitRegistry()
     reg.define("Ohm = ohm")
     return reg
 
@@ -91,8 +101,7 @@ def _named_unit(name: str, whole: str) -> Any:
     try:
         unit = reg.Unit(name)
     except Exception:  # pint: UndefinedUnitError and, for odd names, others
-        close = difflib.get_close_matches(name, ["m", "mm", "s", "kg", "N", "Pa", "bar"], n=2)
-        hint = f"; did you mean {' or '.join(close)}?" if close else ""
+        hint = did_you_mean(name, _COMMON_UNITS)
         raise UnitError(whole, f"{name!r} is not a unit{hint}") from None
     # Logarithmic units (dB, Np, octave) are not factors: "3 dB" would silently become
     # 1.995. pint marks them non-multiplicative (as offset units such as degC, which
@@ -193,6 +202,15 @@ def _product(tokens: list[tuple[str, Any, bool]], i: int, depth: int, text: str)
     return result, i
 
 
+def split_quantity(text: str) -> tuple[str, str] | None:
+    """The number and the unit of a quantity string as written, both stripped:
+    ``"3 cm^2"`` is ``("3", "cm^2")``, ``" -1e-3 "`` is ``("-1e-3", "")``; ``None`` when
+    ``text`` does not start with a decimal number. Nothing is checked beyond that (see
+    :func:`parse_quantity`)."""
+    m = _QUANTITY.match(text)
+    return (m.group("number"), m.group("unit")) if m else None
+
+
 def parse_quantity(text: str) -> tuple[float, Any]:
     """A number and its unit from ``"150 bar"``, ``"3cm^2"``, ``"-1 %"``, ``"1200/s"``.
 
@@ -203,13 +221,13 @@ def parse_quantity(text: str) -> tuple[float, Any]:
     raw = text
     if len(raw) > MAX_LENGTH:
         raise UnitError(raw[:40] + "...", f"longer than {MAX_LENGTH} characters")
-    m = _QUANTITY.match(raw)
-    if m is None:
+    parts = split_quantity(raw)
+    if parts is None:
         raise UnitError(raw, "not a number with a unit, such as '150 bar' or '3 cm^2'")
-    number = float(m.group("number"))
+    number = float(parts[0])
     if not math.isfinite(number):
         raise UnitError(raw, "the number is not finite")
-    unit = m.group("unit")
+    unit = parts[1]
     if unit.startswith("/"):  # "1200/s"
         unit = "1" + unit
     if unit[:1] in ("*", "^") or (unit[:1].isdigit() and not unit.startswith("1/")):
@@ -269,3 +287,78 @@ def to_si(value: float, unit: str | Any) -> float:
     if not math.isfinite(out):
         raise UnitError(f"{value} {unit}", "is not finite in SI units")
     return out
+
+
+def _is_quantity(value: object) -> bool:
+    """True for a pint quantity (of any registry): it has a magnitude and units."""
+    return hasattr(value, "magnitude") and hasattr(value, "units")
+
+
+def to_unit(value: object, unit: str, *, number_unit: str | None = None) -> float:
+    """``value`` expressed in ``unit``: the one reading of a number-or-quantity.
+
+    Parameters
+    ----------
+    value:
+        A number (int, float, a numpy scalar), taken to be in ``number_unit``; a quantity
+        string (``"300 g"``, the grammar of :func:`parse_quantity`); or a pint quantity.
+        A boolean is refused, not read as 0 or 1.
+    unit:
+        The unit wanted (``"kg"``; ``""`` or ``"1"``: dimensionless, so ``"5 %"`` is 0.05).
+    number_unit:
+        The unit a bare number is in (default ``unit``), converted to ``unit``.
+
+    Returns
+    -------
+    float
+        The value in ``unit``, finite.
+
+    Raises
+    ------
+    FrequencyUnitError
+        Hz given for rad/s or the reverse (they differ by 2*pi, pint takes them equal).
+    UnitError
+        ``value`` is a boolean, neither a number nor a quantity, not finite, outside the
+        quantity grammar, or of another dimension than ``unit``. ``str(err)`` is one
+        sentence naming the value (``'3 m' has dimension [length], but kg ([mass]) is
+        needed``); a caller prefixes what the value is for.
+    """
+    shown = unit if unit not in ("", "1") else "1 (no dimension)"
+    text = repr(value) if isinstance(value, str) else f"{value}"
+
+    def refuse(problem: str, error: type[UnitError] = UnitError) -> UnitError:
+        return error(text, problem, f"{text} {problem}")
+
+    if isinstance(value, bool):
+        raise refuse(f"is a boolean, not a number in {shown}")
+    if isinstance(value, str):
+        number, given = parse_quantity(value)
+    elif _is_quantity(value):
+        number, given = float(value.magnitude), parse_unit(str(value.units))  # type: ignore[attr-defined]
+    else:
+        try:
+            number = float(value)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            raise refuse(
+                f"is neither a number in {shown} nor a quantity such as '1.5 {unit or '%'}'"
+            ) from None
+        if not math.isfinite(number):
+            raise refuse("is not a finite number")
+        given = parse_unit(number_unit) if number_unit is not None else None
+        return number if given is None or number_unit == unit else convert(number, given, unit)
+    target = parse_unit(unit or "1")
+    if given.dimensionality != target.dimensionality:
+        raise refuse(
+            f"has dimension {dimension(given)}, but {shown} ({dimension(target)}) is needed"
+        )
+    if _angular_mismatch(given, target):
+        raise refuse(f"is not in {shown}: Hz and rad/s differ by 2*pi", FrequencyUnitError)
+    return convert(number, given, target)
+
+
+def _angular_mismatch(given: Any, target: Any) -> bool:
+    """Hz given where rad/s is meant, or the reverse (both are 1/[time] to pint)."""
+    if given.dimensionality != parse_unit("1/s").dimensionality:
+        return False
+    g, t = str(given), str(target)
+    return ("hertz" in g and "radian" in t) or ("radian" in g and "hertz" in t)

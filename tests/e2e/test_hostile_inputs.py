@@ -558,8 +558,8 @@ def test_results_larger_than_memory_are_refused_before_the_run(
 ) -> None:
     import importlib
 
-    simulator = importlib.import_module("backsim.simulate.simulator")
-    monkeypatch.setattr(simulator, "available_memory", lambda: 50_000_000)
+    grid = importlib.import_module("backsim.simulate.grid")
+    monkeypatch.setattr(grid, "available_memory", lambda: 50_000_000)
     # 1.6e5 points x ~90 variables x 32 B: about 0.5 GB against the 50 MB "available".
     case = _servo(tmp_path, {r"^output_step = .*$": 'output_step = "10 us"'})
     code, _, err = _cli(tmp_path, capsys, "run", str(case), "--no-figures")

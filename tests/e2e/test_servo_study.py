@@ -126,6 +126,10 @@ def test_limits_are_reported_once_with_both_sources(study: dict[str, Any]) -> No
     assert all(v["sources"] == ["case", "model"] for v in valve_violations(study, "table1"))
 
 
+def test_the_summary_says_whether_compiled_code_ran(study: dict[str, Any]) -> None:
+    assert isinstance(study["summary"]["compiled_code"], bool)
+
+
 @pytest.mark.parametrize("name", ["table1", "table2"])
 def test_energy_balance_closes(study: dict[str, Any], name: str) -> None:
     kinds = ["E_mech", "E_friction", "E_throttle", "E_leakage", "E_tank", "E_kinetic",

@@ -357,3 +357,78 @@ def test_switches_moved_by_a_jump_flip_at_the_restart() -> None:
     assert res["w"][-1] == pytest.approx(0.8, abs=1e-7)
     times = sorted(t for t, _ in res.events)
     np.testing.assert_allclose(times, [0.5, 1.2, 1.2], atol=1e-8)
+
+
+# -- the step budget does not depend on the output grid ----------------------------------
+
+
+def _servo_run(case, **options):  # type: ignore[no-untyped-def]
+    return bs.simulate(
+        case.build_model(), "1.6 s", dict(case.variant("table1").parameters), **options
+    )
+
+
+@pytest.mark.parametrize(
+    ("jit_on", "max_num_steps"),
+    [
+        pytest.param(False, 5_000, marks=pytest.mark.slow, id="interpreted"),
+        pytest.param(True, 50, marks=needs_compiler, id="compiled"),
+    ],
+)
+def test_a_coarse_output_step_at_a_tight_tolerance_completes(jit_on, max_num_steps) -> None:  # type: ignore[no-untyped-def]
+    # One output interval of 0.5 s takes far more than max_num_steps steps at rtol 1e-10:
+    # the integrator goes on in the same session instead of failing.
+    case = load_case(CASE)
+    tight = dict(rtol=1e-10, atol=1e-10, jit=jit_on, max_num_steps=max_num_steps)
+    coarse = _servo_run(case, output_step="0.5 s", **tight)
+    fine = _servo_run(case, output_step="1 ms", **tight)
+    assert coarse.complete and coarse.stats["step_chunks_resumed"] > 0
+    assert coarse["E_in"][-1] == pytest.approx(fine["E_in"][-1], rel=1e-6)
+    assert coarse["E_in"][-1] == pytest.approx(7060.99, abs=0.01)
+
+
+def test_the_work_limit_says_to_raise_it_and_does_not_blame_the_design() -> None:
+    case = load_case(CASE)
+    with pytest.raises(bs.SimulationError) as caught:
+        _servo_run(case, output_step="0.5 s", rtol=1e-7, atol=1e-7, max_work=1_000)
+    text = str(caught.value)
+    assert "max_work = 1,000" in text and "raise max_work" in text
+    assert "cannot deliver" not in text and "beyond its declared limits" not in text
+    assert caught.value.partial is not None
+
+
+# -- phase bounds as output points, extremes at output points only ------------------------
+
+
+def test_phase_energies_are_read_at_output_times_whatever_the_step() -> None:
+    case = load_case(CASE)
+    opts = dict(rtol=1e-7, atol=1e-7)
+    phases = {"first": (0, "0.333 s"), "rest": ("333 ms", "1.6 s")}
+    fine = _servo_run(case, output_step="1 ms", **opts).summary(phases)
+    exact = _servo_run(case, output_step="0.5 s", output_times=["0.333 s"], **opts)
+    read = exact.summary(phases)
+    assert 0.333 in exact.time and not read.notes
+    for name in phases:
+        assert read.phases[name].energy_in == pytest.approx(fine.phases[name].energy_in, rel=1e-6)
+    loose = _servo_run(case, output_step="0.5 s", **opts).summary(phases)
+    assert len(loose.notes) == 2 and "0.333 s is not an output point" in loose.notes[0]
+    assert "output_times" in repr(loose) and "output_times" in loose._repr_html_()
+    assert "<table>" in read._repr_html_() and "energy in [J]" in read._repr_html_()
+
+
+def test_an_unwatched_extreme_says_it_is_at_output_points_only() -> None:
+    case = load_case(CASE)
+    opts = dict(rtol=1e-7, atol=1e-7)
+    grid = {step: _servo_run(case, output_step=step, **opts) for step in ("1 ms", "0.1 s")}
+    plain = grid["1 ms"].extreme("der(p_A)")
+    assert not plain.located and "add it to watch=" in repr(plain)
+    watched = {  # one name as a string is one name
+        step: _servo_run(case, output_step=step, watch="der(p_A)", **opts).extreme("der(p_A)")
+        for step in ("1 ms", "0.1 s")
+    }
+    a, b = watched["1 ms"], watched["0.1 s"]
+    assert a.located and b.located and "located between output points" in repr(a)
+    assert a.max == pytest.approx(b.max, rel=1e-6) and a.t_max == pytest.approx(b.t_max, abs=1e-6)
+    assert a.min == pytest.approx(b.min, rel=1e-6)
+    assert a.max >= plain.max  # the grid alone misses the peak
+    assert grid["0.1 s"].extreme("x_V").located

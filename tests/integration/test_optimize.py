@@ -134,7 +134,7 @@ def test_the_study_type_takes_the_options_of_the_command_line(case) -> None:  # 
     for overrides, key in [
         ({"workers": 0}, "--workers"),
         ({"method": "nelder-mead"}, "--method"),
-        ({"time_limit": -1.0}, "--time-limit"),
+        ({"time_limit_s": -1.0}, "--time-limit"),
         ({"seed": -1}, "--seed"),
         ({"pareto": "alpha"}, "--pareto"),
     ]:
@@ -196,6 +196,7 @@ def test_short_optimization_beats_table2_without_violation(short_run) -> None:  
     assert data["energy_in_J"] < TABLE2_J - 100
     assert data["method"]["name"] == "COBYQA" and data["method"]["derivative_free"]
     assert data["method"]["starts"] == 2 and data["method"]["seed"] == 0
+    assert isinstance(data["method"]["compiled_code"], bool)  # what ran
     assert 0 < data["evaluations"] <= 70
     assert set(data["design"]) == {"A_p", "alpha", "p_S"}
     for name, (lo, hi) in data["bounds"].items():

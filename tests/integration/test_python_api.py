@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -339,3 +340,67 @@ def test_both_servo_drives_declare_the_case_energies() -> None:
         assert declared_flows(model) == ENERGY_FLOWS
         for name in ENERGY_FLOWS.names():
             assert model.variable(name).unit == "J"
+
+
+# -- wrong inputs are BacksimErrors that name what is wrong ----------------------------
+
+
+@pytest.mark.parametrize(
+    ("options", "words"),
+    [
+        ({"rtol": "1e-7"}, "rtol must be a number"),
+        ({"atol": None}, "atol must be a number"),
+        ({"max_work": 1.5}, "max_work must be a whole number"),
+        ({"limits": {"y": "2 m"}}, "(lower, upper) pair"),
+        ({"limits": {"y": (None, 1, 2)}}, "(lower, upper) pair"),
+        ({"limits": [("y", 1)]}, "limits must be a mapping"),
+        ({"output_times": ["3 s"]}, "outside the simulated interval"),
+    ],
+)
+def test_options_of_the_wrong_type_are_build_errors(options, words) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(bs.BacksimError, match=re.escape(words)):
+        _wave(**options)
+
+
+def test_an_unknown_option_names_the_close_one() -> None:
+    from backsim.simulate import UnknownOptionError
+
+    with pytest.raises(UnknownOptionError, match=r"no option 'rtoll'; did you mean rtol") as e:
+        _wave(rtoll=1e-7)
+    assert isinstance(e.value, TypeError) and isinstance(e.value, bs.BacksimError)
+
+
+def test_a_watched_name_given_as_a_string_is_one_name() -> None:
+    sim = _wave(watch="y")
+    assert "y" in sim.watched and "w" not in sim.watched
+    assert sim.run().extreme("y").located
+
+
+@pytest.mark.parametrize(
+    ("phases", "words"),
+    [
+        ({"back": ("1 s", "0.5 s")}, "phase 'back': end 0.5 s is not after the start (1 s)"),
+        ({"late": ("0.5 s", "3 s")}, "phase 'late': end 3 s is after the run [0, 1] s"),
+        ({"early": (-1, 0.5)}, "phase 'early': start -1 s is before the run"),
+        ({"odd": 0.5}, "phase 'odd': give (start, end)"),
+        ([(0, 1)], "phases must be a mapping"),
+    ],
+)
+def test_phases_are_checked_as_the_case_file_checks_them(phases, words) -> None:  # type: ignore[no-untyped-def]
+    res = _converter_run()
+    with pytest.raises(bs.BacksimError, match=re.escape(words)):
+        res.summary(phases)
+    with pytest.raises(bs.BacksimError, match=re.escape(words)):
+        res.violations(phases)
+
+
+def test_run_refuses_start_values_and_non_mappings_as_backsim_errors(body) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(bs.BacksimError, match="parameters must be a mapping"):
+        body.run([1.0])
+    with pytest.raises(bs.BacksimError, match="start must be a mapping"):
+        body.run(start=[1.0])
+    from backsim.studies.case import load_case
+
+    steady = bs.build(load_case(CASE).build_model(), "0.1 s")  # init="steady"
+    with pytest.raises(bs.BacksimError, match="p_A starts at steady state"):
+        steady.run(start={"p_A": "100 bar"})

@@ -140,7 +140,7 @@ def test_another_class_under_a_taken_name_is_refused() -> None:
         def read_settings(self, case: Any, table: Any, overrides: Any) -> None:
             return None
 
-        def compute(self, case: Any, settings: Any, folder: Any) -> None:
+        def compute(self, case: Any, settings: Any, folder: Any, *, progress: Any) -> None:
             return None
 
         def write(self, outcome: Any, folder: Any, *, figures: bool) -> list[Path]:

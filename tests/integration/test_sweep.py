@@ -31,21 +31,21 @@ import pandas as pd
 import pytest
 
 from backsim.cli import sweep as sweep_command
+from backsim.cli.progress import ProgressBar
 from backsim.cli.sweep import design_from_args
+from backsim.io import LOCK, OutputFolderError
 from backsim.simulate.simulator import Simulator
-from backsim.studies import sweep
+from backsim.studies import simulators, sweep
 from backsim.studies.case import CaseError, load_case
 from backsim.studies.sweep import (
     Design,
     Progress,
-    ProgressBar,
     SweepInterrupted,
     design_from_case,
     load_table,
     parse_range,
     run_sweep,
 )
-from backsim.studies.sweep import evaluate as sweep_evaluate
 from backsim.studies.sweep import study as sweep_study
 from conftest import SERVO_CASE, invoke
 
@@ -141,10 +141,10 @@ def big(case: Any, design: Design, tmp_path_factory: pytest.TempPathFactory) -> 
 
     tic = time.perf_counter()
     with pytest.raises(SweepInterrupted) as info:
-        run_sweep(case, design, out, workers=2, jit=True, progress=False, on_progress=kill_a_worker)
+        run_sweep(case, design, out, workers=2, jit=True, progress=kill_a_worker)
     first_s = time.perf_counter() - tic
     first = {"done": info.value.done, "ids": part_rows(out), "killed": killed, "wall_s": first_s}
-    outcome = run_sweep(case, design, out, workers=2, jit=True, progress=False)
+    outcome = run_sweep(case, design, out, workers=2, jit=True)
     return {"out": out, "first": first, "outcome": outcome}
 
 
@@ -234,9 +234,7 @@ def test_dask_cluster_gives_the_same_results(
     with distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
     ) as cluster:
-        outcome = run_sweep(
-            case, design, out, scheduler=cluster.scheduler_address, jit=True, progress=False
-        )
+        outcome = run_sweep(case, design, out, scheduler=cluster.scheduler_address, jit=True)
     assert outcome.evaluated == len(removed) >= 20
     t, ref = outcome.table, big["outcome"].table
     dask_rows = t["variant_id"].isin(removed)
@@ -253,7 +251,7 @@ def test_failing_variants_are_recorded_and_the_sweep_goes_on(case: Any, tmp_path
     # A negative area is outside its domain (A_p > 0): refused, not run. An overlapped
     # valve (x_o > 0) cannot give the flow the motion needs at the start: the run fails.
     grid = Design((parse_range("A_p=-7e-4:7.6e-4:2", case), parse_range("x_o=-0.01:0.01:2", case)))
-    outcome = run_sweep(case, grid, tmp_path, workers=1, time_limit_s=30, progress=False)
+    outcome = run_sweep(case, grid, tmp_path, workers=1, time_limit_s=30)
     t = outcome.table.set_index(["A_p", "x_o"])
     assert len(t) == 4
     assert t["ok"].sum() == 1 and outcome.failed == 1 and outcome.refused == 2
@@ -270,6 +268,12 @@ def test_failing_variants_are_recorded_and_the_sweep_goes_on(case: Any, tmp_path
     assert failed["energy_in_J"].isna().all() and not failed["feasible"].any()
     assert failed["violations"].isna().all()
     assert (failed["error"].str.len() > 20).all()
+    # sweep.json says what ran (conftest: BACKSIM_JIT=0, the interpreter).
+    assert json.loads((tmp_path / "sweep.json").read_text())["compiled_code"] is False
+    # Resumed, the progress counts the failure alone: a refused variant did not fail.
+    seen: list[Progress] = []
+    run_sweep(case, grid, tmp_path, workers=1, time_limit_s=30, progress=seen.append)
+    assert (seen[0].done, seen[0].failed) == (4, 1)
     assert (tmp_path / sweep.LOG).exists()  # the solvers' messages went there
 
 
@@ -295,7 +299,7 @@ def test_a_variant_past_the_time_limit_fails_alone(
 
     monkeypatch.setattr(Simulator, "run", slow_for_small_areas)
     grid = Design((parse_range("A_p=6e-4:8e-4:2", case),))
-    t = run_sweep(case, grid, tmp_path, workers=1, time_limit_s=5.0, progress=False).table
+    t = run_sweep(case, grid, tmp_path, workers=1, time_limit_s=5.0).table
     assert list(t["ok"]) == [False, True]
     assert "time limit of 5 s" in t.loc[0, "error"]
     assert "--time-limit" in t.loc[0, "error"]
@@ -320,20 +324,21 @@ def test_in_process_resume_runs_each_variant_once(
 
     monkeypatch.setattr(Simulator, "run", counted_run)
     monkeypatch.setattr(ev, "build_simulator", counted_build)
-    monkeypatch.setattr(sweep_evaluate, "_CACHE", {})
+    monkeypatch.setattr(simulators, "_CACHE", {})
     grid = Design((parse_range("alpha=0.5:1:6", case),))
 
     class Stop(Exception):
         pass
 
     def stop(p: Progress) -> None:
-        raise Stop
+        if p.evaluated:  # after the first chunk
+            raise Stop
 
     with pytest.raises(Stop):
-        run_sweep(case, grid, tmp_path, workers=1, chunk_size=2, progress=False, on_progress=stop)
+        run_sweep(case, grid, tmp_path, workers=1, chunk_size=2, progress=stop)
     assert len(runs) == 2
     assert len(load_table(tmp_path)) == 2
-    outcome = run_sweep(case, grid, tmp_path, workers=1, chunk_size=2, progress=False)
+    outcome = run_sweep(case, grid, tmp_path, workers=1, chunk_size=2)
     assert len(runs) == 6 == len(set(runs))  # the 2 done before did not run again
     assert builds == [1]  # one build for both runs in this process
     assert outcome.resumed == 2 and outcome.evaluated == 4
@@ -343,10 +348,10 @@ def test_in_process_resume_runs_each_variant_once(
 def test_one_sweep_at_a_time_in_a_folder(case: Any, tmp_path: Path) -> None:
     fcntl = pytest.importorskip("fcntl")
     grid = Design((parse_range("alpha=0.5:1:2", case),))
-    with open(tmp_path / sweep.LOCK, "a+b") as f:
+    with open(tmp_path / LOCK, "a+b") as f:  # another backsim command: a compare, a sweep
         fcntl.flock(f.fileno(), fcntl.LOCK_EX)
-        with pytest.raises(CaseError, match="another sweep is running"):
-            run_sweep(case, grid, tmp_path, workers=1, progress=False)
+        with pytest.raises(OutputFolderError, match="another backsim command"):
+            run_sweep(case, grid, tmp_path, workers=1)
     assert not (tmp_path / sweep.MANIFEST).exists()
 
 
@@ -354,11 +359,12 @@ def test_ctrl_c_keeps_the_parts_and_says_how_to_resume(
     case_path: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     def interrupted(p: Progress) -> None:
-        raise KeyboardInterrupt
+        if p.evaluated:  # after the first chunk
+            raise KeyboardInterrupt
 
     real = sweep_study.run_sweep
     monkeypatch.setattr(
-        sweep_study, "run_sweep", lambda *a, **k: real(*a, **dict(k, on_progress=interrupted))
+        sweep_study, "run_sweep", lambda *a, **k: real(*a, **dict(k, progress=interrupted))
     )
     argv = ["sweep", str(case_path), "--param", "alpha=0.5:1:4", "--workers", "1"]
     code, _, stderr = invoke(*argv, "--chunk", "2", "--out", str(tmp_path))
@@ -458,7 +464,7 @@ def test_progress_bar_draws_in_place_on_a_terminal_and_prints_lines_elsewhere() 
     p = Progress(total=10, done=4, failed=1, resumed=2, elapsed_s=2.0)
     bar.update(p)
     bar.update(p)  # within the interval: nothing
-    bar.update(Progress(10, 10, 1, 2, 4.0), final=True)
+    bar.update(Progress(10, 10, 1, 2, 4.0, final=True))
     lines = log.getvalue().splitlines()
     assert len(lines) == 2 and "\r" not in log.getvalue()
     assert "4/10 done, 1 failed, 1.00/s, 0:06 left" in lines[0]
@@ -471,7 +477,7 @@ def test_progress_bar_draws_in_place_on_a_terminal_and_prints_lines_elsewhere() 
     tty = Terminal()
     bar = ProgressBar(tty)
     bar.update(p)
-    bar.update(Progress(10, 10, 1, 2, 4.0), final=True)
+    bar.update(Progress(10, 10, 1, 2, 4.0, final=True))
     assert tty.getvalue().startswith("\r") and tty.getvalue().endswith("\n")
     assert tty.getvalue().count("\n") == 1
 

@@ -10,14 +10,19 @@ The rules (issue 11, "one clean house"):
   module, nor reads ``module._name`` of an imported backsim module;
 - the layers depend one way, ``cli -> studies -> simulate -> compiler -> model``, the
   library beside the model and on top of it, and ``errors``, ``units``, ``io``,
-  ``interrupts``, ``resources`` beneath all (the top-level ``backsim/__init__.py`` is the
-  public facade, exempt);
-- no block of six or more lines repeats anywhere in ``src/``.
+  ``interrupts``, ``resources``, ``formatting`` beneath all (the top-level
+  ``backsim/__init__.py`` is the public facade, exempt);
+- no block of six or more lines repeats anywhere in ``src/``;
+- no module raises a builtin exception class (``raise ValueError(...)``): every error
+  the product raises is a ``backsim.errors.BacksimError`` (a subclass may keep the builtin
+  base beside it). ``NotImplementedError`` (an abstract method) and ``AssertionError`` (an
+  internal invariant) are allowed, as is a re-raise (``raise``, ``raise err``).
 """
 
 from __future__ import annotations
 
 import ast
+import builtins
 import functools
 import re
 import string
@@ -38,6 +43,7 @@ LAYERS: dict[str, int] = {
     "io": 0,
     "interrupts": 0,
     "resources": 0,
+    "formatting": 0,
     "model": 1,
     "library": 2,
     "compiler": 3,
@@ -49,6 +55,11 @@ LAYERS: dict[str, int] = {
 BASE = frozenset(name for name, rank in LAYERS.items() if rank == 0)
 #: A repeated block is this many lines or more.
 BLOCK = 6
+#: The builtin exception classes a module may raise: an abstract method, an internal
+#: invariant, and the ends of an iteration.
+ALLOWED_BUILTIN_RAISES = frozenset(
+    {"NotImplementedError", "AssertionError", "StopIteration", "GeneratorExit"}
+)
 
 
 def read_sources(root: Path = SRC) -> dict[str, str]:
@@ -279,6 +290,27 @@ def repeated_blocks(sources: Mapping[str, str], size: int = BLOCK) -> list[str]:
     return found
 
 
+def _builtin_exception(name: str) -> bool:
+    value = getattr(builtins, name, None)
+    return isinstance(value, type) and issubclass(value, BaseException)
+
+
+def builtin_raises(sources: Mapping[str, str]) -> list[str]:
+    """``raise X(...)`` or ``raise X`` of a builtin exception class ``X`` outside
+    :data:`ALLOWED_BUILTIN_RAISES`, as ``path:line: raises X``."""
+    found = []
+    for path, text in sources.items():
+        for node in ast.walk(_parse(path, text)):
+            if not isinstance(node, ast.Raise) or node.exc is None:
+                continue
+            target = node.exc.func if isinstance(node.exc, ast.Call) else node.exc
+            if not isinstance(target, ast.Name) or target.id in ALLOWED_BUILTIN_RAISES:
+                continue
+            if _builtin_exception(target.id):
+                found.append((path, node.lineno, target.id))
+    return [f"{path}:{line}: raises {name}" for path, line, name in sorted(found)]
+
+
 # -- the rules on the source tree ------------------------------------------------------
 
 
@@ -295,6 +327,14 @@ def test_layers_depend_one_way():
 def test_no_repeated_blocks():
     found = repeated_blocks(read_sources())
     assert not found, f"blocks of {BLOCK}+ lines that repeat:\n" + "\n".join(found)
+
+
+def test_no_builtin_exceptions_raised():
+    found = builtin_raises(read_sources())
+    assert not found, (
+        "builtin exceptions raised (raise a backsim.errors.BacksimError subclass that keeps "
+        "the builtin base, e.g. class XError(BacksimError, ValueError)):\n" + "\n".join(found)
+    )
 
 
 # -- the checkers on planted violations ------------------------------------------------
@@ -408,3 +448,23 @@ def test_module_names_and_relative_imports():
     ]
     package_import = next(_imports("backsim/compiler/__init__.py", tree))
     assert package_import == (1, "backsim.compiler", "x")
+
+
+def test_builtin_raise_is_found():
+    sources = {
+        "backsim/a.py": "def f(x):\n    if x:\n        raise ValueError(f'bad {x}')\n",
+        "backsim/b.py": "def g():\n    raise KeyError\n",
+        "backsim/c.py": "def h():\n    try:\n        pass\n    except OSError as err:\n"
+        "        raise RuntimeError('no') from err\n",
+        # Allowed: an abstract method, an invariant, re-raises, a BacksimError subclass.
+        "backsim/d.py": "def i():\n    raise NotImplementedError\n"
+        "def j():\n    raise AssertionError('unreachable')\n"
+        "def k():\n    try:\n        pass\n    except OSError as err:\n        raise err\n"
+        "def l():\n    try:\n        pass\n    except OSError:\n        raise\n"
+        "def m():\n    raise CaseError('x') from None\n",
+    }
+    assert builtin_raises(sources) == [
+        "backsim/a.py:3: raises ValueError",
+        "backsim/b.py:2: raises KeyError",
+        "backsim/c.py:5: raises RuntimeError",
+    ]

@@ -168,7 +168,7 @@ def test_mistakes_name_file_key_and_expectation(tmp_path: Path, mistake: str) ->
     assert err.key == key
     assert message.startswith(f"{path}: {key}: "), message
     for part in parts:
-        assert part in message, f"{part!r} not in {message!r}"
+        assert part.lower() in message.lower(), f"{part!r} not in {message!r}"
     assert "Traceback" not in message and "\n" not in message
 
 

@@ -254,3 +254,34 @@ def test_bad_arguments(kwargs, word):
 
 def test_kind_is_case_insensitive():
     assert design_lowpass("butterworth", 3, 1.0).kind == "Butterworth"
+
+
+# -- quantities ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("f_cut", ["1 kHz", "1000 Hz", "1000/s"])
+def test_f_cut_takes_a_quantity(f_cut):
+    from backsim.units import registry
+
+    number = design_lowpass("Bessel", 4, 1000.0)
+    for given in (f_cut, 1.0 * registry().kHz):
+        d = design_lowpass("Bessel", 4, given)
+        assert d.f_cut == 1000.0
+        assert d.sections == number.sections  # the same numbers, not just close ones
+
+
+@pytest.mark.parametrize(
+    ("f_cut", "words"),
+    [
+        ("20 m", ("f_cut", "'20 m'", "[length]", "Hz")),
+        ("125.66 rad/s", ("f_cut", "'125.66 rad/s'", "Hz and rad/s differ by 2*pi")),
+        ("-20 Hz", ("f_cut must be > 0 Hz", "-20.0")),
+    ],
+)
+def test_f_cut_of_another_dimension_is_refused(f_cut, words):
+    from backsim.model.errors import ModelError
+
+    with pytest.raises(ModelError) as err:
+        design_lowpass("Butterworth", 2, f_cut)
+    for word in words:
+        assert word in str(err.value)

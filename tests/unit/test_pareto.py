@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from backsim.studies.outputs import json_text
 from backsim.studies.pareto import non_dominated, pareto_figure, pareto_front
 
 # Five designs, both objectives minimized (piston area [cm^2], energy in [J]):
@@ -74,8 +75,7 @@ def test_front_of_a_table_skips_infeasible_rows(tmp_path: Path) -> None:
     every = pareto_front(table, "A_p", "energy_in_J", feasible=None)
     assert every.front == (5,)
 
-    path = front.write(tmp_path / "pareto.json")
-    data = json.loads(path.read_text(encoding="utf-8"))
+    data = json.loads(json_text(front.to_dict()))  # as the optimize study writes it
     assert data["x"] == {"name": "A_p", "unit": "m^2", "goal": "minimize"}
     assert [p["row"] for p in data["front"]] == [0, 1, 3]
     assert len(data["points"]) == 5

@@ -36,7 +36,7 @@ def test_a_derivative_is_in_the_unit_per_second_power(unit: str, k: int, expecte
 def _result() -> Result:
     t = np.array([0.0, 0.5, 1.0, 1.0, 1.5, 2.0])
     v = np.array([0.0, 0.5, 1.0, 0.0, 0.0, 0.0])  # a jump of v at t = 1 s
-    return Result(t, {"v": v, "der(v)": np.gradient(v, t)}, units={"v": "m/s"})
+    return Result(t, {"v": v, "der(v)": np.ones_like(t)}, units={"v": "m/s"})
 
 
 def test_repeated_times_are_marked_before_and_after() -> None:

@@ -119,7 +119,7 @@ def test_piecewise_linear_validation(times, values, word):
         (lambda: Ramp(1.0, 0.0), "duration"),
         (lambda: Ramp(1.0, -1.0), "duration"),
         (lambda: Constant(None), "value"),
-        (lambda: Sine(1.0, -2.0), r"f \(the frequency \[Hz\]\) must be >= 0"),
+        (lambda: Sine(1.0, -2.0), r"Sine: f \(the frequency\) must be >= 0 Hz"),
         (lambda: Gain(3.0, 2.0), "signal"),
         (lambda: Gain(Constant(1), "k"), "k"),
         (lambda: Sum(), "at least one"),
@@ -407,3 +407,75 @@ def test_table_unit_errors(tmp_path):
         Table.from_csv(tmp_path / "missing.csv", "t", "x")
     with pytest.raises(TableError, match="empty"):
         Table.from_csv(_write(tmp_path, "", "empty.csv"), "t", "x")
+
+
+# -- quantities ------------------------------------------------------------------------
+
+
+def _same(a: Signal, b: Signal, times=(0.0, 0.05, 0.1, 0.3, 0.77), kmax: int = 3) -> None:
+    """Identical values and derivatives (to the last bit) at the given times."""
+    for t in times:
+        for k in range(kmax + 1):
+            assert at(a, k, t) == at(b, k, t)
+
+
+def test_signals_take_quantities_in_their_units():
+    from backsim.units import registry
+
+    ureg = registry()
+    assert Sine(1, f="2 Hz").f == 2.0
+    assert Sine(1, f=2 * ureg.Hz).f == 2.0
+    assert Sine(1, f="2 kHz").f == 2000.0
+    assert Sine(1, f=1, phase="90 deg").phase == pytest.approx(math.pi / 2, rel=1e-15)
+    assert Step(1, start_time="100 ms").start_time == 0.1
+    assert Step(1, start_time=100 * ureg.ms).start_time == 0.1
+    ramp = Ramp(2.0, duration="0.5 min", start_time="1 s")
+    assert (ramp.duration, ramp.start_time) == (30.0, 1.0)
+    assert PiecewiseLinear(["0 s", "100 ms", 0.3], [0, 1, 0]).times == (0.0, 0.1, 0.3)
+    assert Filter(Constant(1.0), 5, f_cut="1 kHz").f_cut == 1000.0
+    assert Filter(Constant(1.0), 5, f_cut=20 * ureg.Hz).f_cut == 20.0
+
+
+def test_quantities_give_the_closed_form_results_of_numbers():
+    _same(Sine(2.0, "0.5 Hz", phase=0.3, offset=1.0), Sine(2.0, 0.5, phase=0.3, offset=1.0))
+    _same(Sine(2.0, "500 mHz", start_time="200 ms"), Sine(2.0, 0.5, start_time=0.2))
+    _same(Step(3.0, start_time="100 ms"), Step(3.0, start_time=0.1))
+    _same(Ramp(1.0, "200 ms", start_time="0.1 s"), Ramp(1.0, 0.2, start_time=0.1))
+    by_quantity = Filter(Step(1.0, start_time="100 ms"), order=5, f_cut="20 Hz")
+    by_number = Filter(Step(1.0, start_time=0.1), order=5, f_cut=20)
+    assert by_quantity.design.sections == by_number.design.sections
+    x0 = by_number.initial_state(0.0)
+    assert np.array_equal(by_quantity.initial_state(0.0), x0)
+    for k in range(4):
+        assert at(by_quantity, k, 0.3, x=x0 + 0.1) == at(by_number, k, 0.3, x=x0 + 0.1)
+
+
+@pytest.mark.parametrize(
+    ("make", "words"),
+    [
+        (lambda: Sine(1, f="2 m"), ("Sine", "f (the frequency)", "'2 m'", "Hz", "[length]")),
+        (lambda: Sine(1, f="12.6 rad/s"), ("Sine", "f", "'12.6 rad/s'", "2*pi")),
+        (lambda: Sine(1, f=1, phase="1 s"), ("Sine", "phase", "'1 s'", "rad")),
+        (lambda: Step(1, start_time="2 Hz"), ("Step", "start_time", "'2 Hz'", "s ([time])")),
+        (lambda: Ramp(1, "1 kg"), ("Ramp", "duration", "'1 kg'", "[mass]")),
+        (lambda: Ramp(1, "-1 s"), ("Ramp", "duration must be > 0 s", "-1.0")),
+        (lambda: PiecewiseLinear([0, "1 m"], [0, 1]), ("PiecewiseLinear", "times[1]", "'1 m'")),
+        (lambda: Filter(Constant(1), 5, f_cut="20 s"), ("Filter", "f_cut", "'20 s'", "Hz")),
+        (lambda: Filter(Constant(1), 5, f_cut=True), ("Filter", "f_cut", "boolean")),
+    ],
+)
+def test_a_quantity_of_another_dimension_is_refused(make, words):
+    from backsim.model.errors import ModelError
+
+    with pytest.raises(ModelError) as err:
+        make()
+    for word in words:
+        assert word in str(err.value), str(err.value)
+
+
+def test_amplitudes_and_offsets_stay_numbers():
+    from backsim.model.errors import ModelError
+
+    for make in (lambda: Sine("1 m", 2.0), lambda: Step(1, offset="1 N"), lambda: Constant("2")):
+        with pytest.raises(ModelError, match=r"must be a real number \(it has no declared unit\)"):
+            make()

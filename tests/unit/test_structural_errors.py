@@ -66,7 +66,7 @@ def test_free_of_a_variable_that_is_not_prescribed():
 
 
 def test_unknown_variable_name_suggests_the_closest():
-    with pytest.raises(bs.ModelError, match="did you mean 'u'"):
+    with pytest.raises(bs.ModelError, match=r"did you mean u\?"):
         bs.Model(Plant()).prescribe("uu", Constant(1.0))
 
 

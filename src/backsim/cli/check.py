@@ -3,8 +3,9 @@
 Prints the model's equations after index reduction, the states of the inverse model,
 the freed inputs, how often each prescribed signal is differentiated against what its
 source supplies (with its relative degree), the algebraic loops with their tearing
-variables and the compile time of each pass. Nothing is written. A cancellation of
-highest derivatives found by the compiler is a ``backsim: warning:`` line on stderr.
+variables and the compile time of each pass. Nothing is written. The build's warnings
+and each cancellation of highest derivatives found by the compiler are ``backsim:
+note:`` lines on stderr (:func:`backsim.cli.printing.notes`), each once.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import sys
 from typing import Any
 
 from backsim.cli.options import add_case_argument
-from backsim.cli.printing import notes, table
+from backsim.cli.printing import note, notes, table
 from backsim.compiler import compile_model
 from backsim.studies.case import load_case
 
@@ -71,7 +72,7 @@ def command(args: argparse.Namespace) -> int:
     header = [["variable", "differentiated", "relative degree", "supplied", "source"]]
     print(table(header, rows, "lrrrl"), file=out)
     for conv in comp.cancellations:
-        print(f"backsim: warning: {conv.message}", file=sys.stderr)
+        note(conv.message)  # once, like the build's own notes
     loops = rep["loops"]
     print(f"\nalgebraic loops ({len(loops)})", file=out)
     if loops:

@@ -12,13 +12,14 @@ import argparse
 import sys
 from typing import Any, TextIO
 
-from backsim.cli.options import add_case_argument
-from backsim.cli.printing import fixed, table
+from backsim.cli.options import add_case_argument, jit_choice
+from backsim.cli.printing import table
 from backsim.cli.run import add_study_options, energy_rows, print_header, print_variant, run_study
+from backsim.formatting import fixed
 from backsim.studies.case import load_case
-from backsim.studies.evaluate import Study
+from backsim.studies.evaluate import CompareOutcome
 
-__all__ = ["print_comparison", "register"]
+__all__ = ["command", "overrides", "print_comparison", "register"]
 
 
 def register(subparsers: Any) -> None:
@@ -45,16 +46,23 @@ def command(args: argparse.Namespace) -> int:
     """``backsim compare``: returns the exit code (0)."""
     case = load_case(args.case)
 
-    def show(study: Study) -> None:
+    def show(study: CompareOutcome) -> None:
         print_header(study, sys.stdout)
         for run in study.runs:
             print_variant(run, study.case, sys.stdout)
         print_comparison(study, sys.stdout)
 
-    return run_study(case, args, show, baseline=args.baseline)
+    return run_study(case, args, show, overrides(args))
 
 
-def print_comparison(study: Study, out: TextIO) -> None:
+def overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The options of ``backsim compare`` as the overrides of the ``compare`` study
+    (:class:`backsim.studies.compare.CompareStudy`): every variant, against
+    ``--baseline`` (None: the case's), and ``--jit``."""
+    return {"variants": None, "baseline": args.baseline, "jit": jit_choice(args)}
+
+
+def print_comparison(study: CompareOutcome, out: TextIO) -> None:
     """The variants side by side: energy drawn per phase, the energies in total, the
     reduction against the baseline [%], the violations in all and by variable."""
     case = study.case

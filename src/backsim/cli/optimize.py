@@ -28,18 +28,20 @@ from backsim.cli.options import (
     add_workers_option,
     jit_choice,
 )
-from backsim.cli.printing import fixed, note, print_written, significant, table
+from backsim.cli.printing import notes, print_written, table
+from backsim.formatting import fixed, significant, with_unit
 from backsim.studies.case import load_case
 from backsim.studies.optimize import (
     FIGURE_HELP,
     METHODS,
+    OPTIMIZE,
     OptimizeOutcome,
-    OptimizeStudy,
     Optimum,
     Settings,
+    bound_name,
 )
 
-__all__ = ["command", "print_optimum", "register"]
+__all__ = ["command", "overrides", "print_optimum", "register"]
 
 #: The defaults of the search (the fields of Settings), as ``--help`` shows them.
 _DEFAULTS = {f.name: f.default for f in dataclasses.fields(Settings)}
@@ -123,47 +125,49 @@ def register(subparsers: Any) -> None:
     p.set_defaults(command=command)
 
 
+def overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The options of ``backsim optimize`` as the overrides of the optimize study
+    (:class:`backsim.studies.optimize.OptimizeStudy`); None where an option is not given."""
+    return {
+        "design": args.design,
+        "objective": args.objective,
+        "constraints": args.constraint,
+        "variant": args.variant,
+        "starts": args.starts,
+        "max_evals": args.max_evals,
+        "seed": args.seed,
+        "method": args.method,
+        "time_limit_s": args.time_limit or None,  # --time-limit 0: none
+        "jit": jit_choice(args),
+        "workers": args.workers,
+        "pareto": args.pareto,
+    }
+
+
 def command(args: argparse.Namespace) -> int:
     """``backsim optimize``: returns the exit code (0; 1 if no design is feasible)."""
     case = load_case(args.case)
 
     def progress(text: str) -> None:
-        if not args.quiet:
-            print(f"backsim: {text}", file=sys.stderr, flush=True)
+        print(f"backsim: {text}", file=sys.stderr, flush=True)
 
     def show(outcome: OptimizeOutcome) -> None:
-        for text in outcome.optimum.notes:
-            note(text)
         print_optimum(outcome.optimum, sys.stdout)
 
-    outcome, written = OptimizeStudy(progress).run(
-        case,
-        args.out,
-        figures=args.figures,
-        show=show,
-        design=args.design,
-        objective=args.objective,
-        constraints=args.constraint,
-        variant=args.variant,
-        starts=args.starts,
-        max_evals=args.max_evals,
-        seed=args.seed,
-        method=args.method,
-        time_limit=args.time_limit,
-        jit=jit_choice(args),
-        workers=args.workers,
-        pareto=args.pareto,
-    )
+    with notes():  # the study's notes, each once, on stderr
+        outcome, written = OPTIMIZE.run(
+            case,
+            args.out,
+            figures=args.figures,
+            show=show,
+            progress=None if args.quiet else progress,
+            **overrides(args),
+        )
     print_written(written, args.out, sys.stdout)
     if not outcome.optimum.feasible:
         print("backsim: no feasible design was found", file=sys.stderr)
         return 1
     return 0
-
-
-def _number(value: float | None) -> str:
-    """Five significant digits; ``-`` for none."""
-    return "-" if value is None or not math.isfinite(value) else significant(value)
 
 
 def _yes(flag: bool) -> str:
@@ -208,8 +212,8 @@ def print_optimum(opt: Optimum, out: TextIO) -> None:
     if opt.run is not None and opt.run.violations:
         for v in opt.run.violations:
             print(
-                f"  violation: {v.bound.describe()} from {v.t_start:.4f} s to {v.t_end:.4f} s, "
-                f"extreme {_number(v.extreme)} {v.bound.unit}",
+                f"  violation: {bound_name(v.bound)} from {v.t_start:.4f} s to "
+                f"{v.t_end:.4f} s, extreme {with_unit(significant(v.extreme), v.bound.unit)}",
                 file=out,
             )
     print(
@@ -226,13 +230,13 @@ def _comparison_table(opt: Optimum) -> str:
     rows = []
     for d in s.design:
         unit = "" if d.display_unit in ("", "1") else f" [{d.display_unit}]"
-        values = [_number(d.shown(case.variant(n).parameters[d.name])) for n in names]
+        values = [significant(d.shown(case.variant(n).parameters[d.name])) for n in names]
         rows.append(
             [
                 f"{d.name}{unit}",
-                _number(d.shown(d.lower)),
-                _number(d.shown(opt.design[d.name])),
-                _number(d.shown(d.upper)),
+                significant(d.shown(d.lower)),
+                significant(d.shown(opt.design[d.name])),
+                significant(d.shown(d.upper)),
                 *values,
             ]
         )
@@ -257,9 +261,9 @@ def _comparison_table(opt: Optimum) -> str:
             [
                 f"{s.objective.text} [{s.objective.unit}]",
                 "",
-                _number(opt.best.objective),
+                significant(opt.best.objective),
                 "",
-                *(_number(comp[n].get("objective")) for n in names),
+                *(significant(comp[n].get("objective")) for n in names),
             ]
         )
     rows.append(

@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from backsim.units import UnitError, to_unit
+
 __all__ = [
     "DEFAULT_OUT",
     "add_case_argument",
@@ -23,6 +25,7 @@ __all__ = [
     "add_variant_option",
     "add_workers_option",
     "folder_argument",
+    "seconds_argument",
     "jit_choice",
 ]
 
@@ -36,6 +39,22 @@ def folder_argument(text: str) -> Path:
     if not text.strip():
         raise argparse.ArgumentTypeError("an empty folder name; name a folder")
     return Path(text)
+
+
+def seconds_argument(text: str) -> float:
+    """A duration [s] on the command line: a number of seconds (``90``) or a quantity
+    (``"90 s"``, ``"1.5 min"``, ``"500 ms"``), at least 0."""
+    try:
+        value = float(text)  # a bare number: seconds
+    except ValueError:
+        value = None
+    try:
+        value = to_unit(text if value is None else value, "s")
+    except UnitError as err:
+        raise argparse.ArgumentTypeError(f"{err}; give seconds, e.g. 60 or '1 min'") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is negative; give a time >= 0 s")
+    return value
 
 
 def add_case_argument(p: argparse.ArgumentParser) -> None:
@@ -110,10 +129,11 @@ def add_time_limit_option(p: argparse.ArgumentParser) -> None:
     """``--time-limit S``: a wall-clock guard of one simulation [s] (default 0: none)."""
     p.add_argument(
         "--time-limit",
-        type=float,
+        type=seconds_argument,
         default=0.0,
         metavar="S",
-        help="last-resort guard: a simulation running longer than S seconds of wall-clock "
+        help="last-resort guard: a simulation running longer than S seconds (or a time "
+        "with a unit: '2 min') of wall-clock "
         "time counts as failed (default 0: none; with a limit the result can depend on "
         "the machine's load, while the step limit already stops hopeless designs the "
         "same way on every machine)",

@@ -1,16 +1,15 @@
 """What the commands print: plain-text tables, numbers, notes and the files written.
 
 Tables are aligned plain text (a header, a rule of dashes, the rows), so that they read
-in a terminal and diff well in a log. Numbers have a fixed count of decimals for
-energies (:func:`fixed`) and five significant digits for peaks and limits
-(:func:`significant`), shown in the case's display units (:func:`displayed`). Warnings
+in a terminal and diff well in a log. Numbers are written by :mod:`backsim.formatting`
+(a fixed count of decimals for energies, five significant digits for peaks and
+limits), in the case's display units (:func:`displayed`). Warnings
 of the model, the build or the study are shown once each, as ``backsim: note:`` lines on
 stderr (:func:`notes`).
 """
 
 from __future__ import annotations
 
-import math
 import sys
 import warnings
 from collections.abc import Iterator, Sequence
@@ -18,16 +17,15 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TextIO
 
+from backsim.formatting import is_noise, significant
 from backsim.studies.case import Case, convert
 
 __all__ = [
     "displayed",
-    "fixed",
     "note",
     "notes",
     "print_written",
     "reset_notes",
-    "significant",
     "table",
 ]
 
@@ -66,30 +64,13 @@ def table(header: Sequence[Sequence[str]], rows: Sequence[Sequence[str]], align:
     return "\n".join(lines)
 
 
-def fixed(value: float | None, digits: int = 1) -> str:
-    """``value`` with ``digits`` decimals (``"-"`` for None, NaN or an infinity); a
-    value that rounds to zero is ``0.0``, never ``-0.0``."""
-    if value is None or not math.isfinite(value):
-        return "-"
-    text = f"{value:.{digits}f}"
-    return text[1:] if text.startswith("-") and float(text) == 0.0 else text
-
-
-def significant(value: float) -> str:
-    """A number for peaks and limits: 5 significant digits, an exponent only below
-    1e-3 or from 1e6 on in magnitude."""
-    if value == 0.0:
-        return "0"
-    if 1e-3 <= abs(value) < 1e6:
-        return f"{value:.5g}"
-    return f"{value:.4e}"
-
-
-def displayed(case: Case, name: str, value: float) -> tuple[str, str]:
+def displayed(case: Case, name: str, value: float, scale: float | None = None) -> tuple[str, str]:
     """``value`` of variable ``name`` (in the model's unit) in the case's display unit
-    for it: the number as :func:`significant` writes it, and the unit."""
+    for it: the number as :func:`backsim.formatting.significant` writes it (noise
+    against ``scale``, in the model's unit, is 0), and the unit."""
     unit = case.display_unit(name)
-    return significant(convert(value, case.unit(name), unit)), unit
+    shown = convert(value, case.unit(name), unit)
+    return significant(0.0 if is_noise(value, scale) else shown), unit
 
 
 #: Notes shown by the command running now (each is shown once; see :func:`reset_notes`).

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TextIO
 
 from backsim.cli.options import (
@@ -24,14 +24,16 @@ from backsim.cli.options import (
     add_variant_option,
     jit_choice,
 )
-from backsim.cli.printing import displayed, fixed, notes, print_written, table
+from backsim.cli.printing import displayed, notes, print_written, table
+from backsim.formatting import fixed, scale_of, with_unit
 from backsim.studies.case import Case, load_case, same_dimension
 from backsim.studies.compare import COMPARE
-from backsim.studies.evaluate import EnergyBalance, Study, VariantRun
+from backsim.studies.evaluate import CompareOutcome, EnergyBalance, VariantRun
 
 __all__ = [
     "add_study_options",
     "energy_rows",
+    "overrides",
     "print_header",
     "print_variant",
     "register",
@@ -63,35 +65,43 @@ def add_study_options(p: argparse.ArgumentParser) -> None:
     add_out_option(p)
 
 
+def overrides(case: Case, args: argparse.Namespace) -> dict[str, Any]:
+    """The options of ``backsim run`` as the overrides of the ``compare`` study
+    (:class:`backsim.studies.compare.CompareStudy`): the one variant (``--variant``, else
+    the case's baseline) and ``--jit``."""
+    variant = case.variant(args.variant) if args.variant is not None else case.baseline
+    return {"variants": (variant.name,), "jit": jit_choice(args)}
+
+
 def command(args: argparse.Namespace) -> int:
     """``backsim run``: returns the exit code (0)."""
     case = load_case(args.case)
-    variant = case.variant(args.variant) if args.variant is not None else case.baseline
 
-    def show(study: Study) -> None:
+    def show(study: CompareOutcome) -> None:
         print_header(study, sys.stdout)
         print_variant(study.runs[0], case, sys.stdout)
 
-    return run_study(case, args, show, variants=(variant.name,))
+    return run_study(case, args, show, overrides(case, args))
 
 
 def run_study(
-    case: Case, args: argparse.Namespace, show: Callable[[Study], None], **settings: Any
+    case: Case,
+    args: argparse.Namespace,
+    show: Callable[[CompareOutcome], None],
+    overrides: Mapping[str, Any],
 ) -> int:
-    """Run the ``compare`` study of ``case`` with the options ``args`` (``--out``,
-    ``--no-figures``, ``--jit``) and the study's ``settings``: the build's notes on
-    stderr, ``show(study)`` once the simulations are done, then the files written.
-    Returns the exit code (0); errors and stops propagate to :func:`backsim.cli.main.main`.
+    """Run the ``compare`` study of ``case`` into ``--out`` (figures unless
+    ``--no-figures``) with the command's ``overrides``: the build's notes on stderr,
+    ``show(study)`` once the simulations are done, then the files written. Returns the
+    exit code (0); errors and stops propagate to :func:`backsim.cli.main.main`.
     """
     with notes():
-        _, written = COMPARE.run(
-            case, args.out, figures=args.figures, show=show, jit=jit_choice(args), **settings
-        )
+        _, written = COMPARE.run(case, args.out, figures=args.figures, show=show, **overrides)
     print_written(written, args.out, sys.stdout)
     return 0
 
 
-def print_header(study: Study, out: TextIO) -> None:
+def print_header(study: CompareOutcome, out: TextIO) -> None:
     """The case (title, file), the model, the build time and the free inputs."""
     c = study.case
     print(f"{c.title}  ({c.path})", file=out)
@@ -146,8 +156,9 @@ def _print_peaks(run: VariantRun, case: Case, out: TextIO) -> None:
     for p in run.peaks:
         if same_dimension(p.unit, "J"):  # cumulated energies: see the table above
             continue
-        hi, unit = displayed(case, p.variable, p.max)
-        lo, _ = displayed(case, p.variable, p.min)
+        scale = scale_of([p.max, p.min])
+        hi, unit = displayed(case, p.variable, p.max, scale)
+        lo, _ = displayed(case, p.variable, p.min, scale)
         rows.append([p.variable, unit, hi, f"{p.t_max:.4f}", lo, f"{p.t_min:.4f}"])
     if rows:
         print("\npeaks", file=out)
@@ -167,7 +178,7 @@ def _print_violations(run: VariantRun, case: Case, out: TextIO) -> None:
         b = v.bound
         lim, unit = displayed(case, b.variable, b.limit)
         ext, _ = displayed(case, b.variable, v.extreme)
-        limit = f"{lim} {unit}" + (f" ({b.parameter})" if b.parameter else "")
+        limit = with_unit(lim, unit) + (f" ({b.parameter})" if b.parameter else "")
         rows.append(
             [
                 b.variable,
@@ -175,7 +186,7 @@ def _print_violations(run: VariantRun, case: Case, out: TextIO) -> None:
                 limit,
                 f"{v.t_start:.4f}",
                 f"{v.t_end:.4f}",
-                f"{ext} {unit}",
+                with_unit(ext, unit),
                 f"{v.t_extreme:.4f}",
                 ", ".join(v.phases) or "-",
                 ", ".join(b.sources),

@@ -26,6 +26,7 @@ from backsim.cli.options import (
     jit_choice,
 )
 from backsim.cli.printing import notes
+from backsim.cli.progress import ProgressBar
 from backsim.studies.case import Case, load_case
 from backsim.studies.sweep import (
     MANIFEST,
@@ -38,7 +39,6 @@ from backsim.studies.sweep import (
     SweepOutcome,
     read_design,
 )
-from backsim.studies.sweep.files import finished_variants
 
 __all__ = ["command", "design_from_args", "overrides", "print_summary", "register"]
 
@@ -125,9 +125,8 @@ def overrides(args: argparse.Namespace) -> dict[str, Any]:
         "scheduler": args.scheduler,
         "jit": jit_choice(args),
         "chunk": args.chunk,
-        "time_limit": args.time_limit,
+        "time_limit_s": args.time_limit or None,  # --time-limit 0: none
         "restart": args.restart,
-        "progress": not args.quiet,
     }
 
 
@@ -141,18 +140,18 @@ def command(args: argparse.Namespace) -> int:
     """Run ``backsim sweep``; returns the exit code (0 done, 1 a worker died, 130/143
     stopped by a signal)."""
     case = load_case(args.case)
+    bar = None if args.quiet else ProgressBar()
     with notes():
         try:
-            outcome, _ = SWEEP.run(case, args.out, **overrides(args))
-        except KeyboardInterrupt as err:  # Ctrl-C, SIGTERM (interrupts.Interrupted)
-            done = len(finished_variants(args.out / PARTS))
-            start = "\n" if sys.stderr.isatty() else ""  # after the progress bar's line
-            print(
-                f"{start}backsim: interrupted: {done} variants are kept in {args.out / PARTS}; "
-                "run the same command again to resume",
-                file=sys.stderr,
+            outcome, _ = SWEEP.run(
+                case, args.out, progress=None if bar is None else bar.update, **overrides(args)
             )
-            return interrupts.exit_code(err)
+        except interrupts.Interrupted as err:  # Ctrl-C, SIGTERM: the study says what it kept
+            if not err.kept:  # stopped before the sweep began: nothing to say but that
+                raise
+            start = "\n" if sys.stderr.isatty() else ""  # after the progress bar's line
+            print(f"{start}backsim: interrupted: {err.kept}", file=sys.stderr)
+            return err.exit_code
         except SweepInterrupted as err:
             print(f"backsim: error: {err}", file=sys.stderr)
             return 1

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import casadi as ca
 import networkx as nx
 
-from backsim.compiler.errors import StructuralError
+from backsim.compiler.errors import GraphError, StructuralError
 from backsim.compiler.intervals import Interval, Ranges, excludes_zero
 from backsim.compiler.ir import Block, EquationInfo, FlatModel, IndexOneModel, Node, SortedModel
 from backsim.compiler.matching import maximum_matching
@@ -38,11 +38,11 @@ def block_triangular(incidence: list[set[int]], n_vars: int) -> list[tuple[list[
 
     ``incidence[i]`` holds the unknown indices of equation ``i``. Returns the blocks
     ``(equations, unknowns)`` in an order in which each block only needs unknowns of
-    earlier blocks. Raises ``ValueError`` if no perfect matching exists.
+    earlier blocks. Raises :class:`GraphError` (a ``ValueError``) if no perfect matching exists.
     """
     e2v, v2e = maximum_matching(incidence, n_vars)
     if len(e2v) != len(incidence) or len(incidence) != n_vars:
-        raise ValueError("no perfect matching")
+        raise GraphError("no perfect matching")
     g = nx.DiGraph()
     g.add_nodes_from(range(len(incidence)))
     for i, vs in enumerate(incidence):

@@ -14,6 +14,8 @@ __all__ = [
     "StructuralError",
     "DerivativeError",
     "StateSelectionError",
+    "GraphError",
+    "NonFiniteMatrixError",
     "raised_outside",
     "internal_error_text",
 ]
@@ -34,6 +36,17 @@ class BuildError(BacksimError, ValueError):
         self.equations = equations
         #: Names of the offending variables.
         self.variables = variables
+
+
+class GraphError(BacksimError, ValueError):
+    """A graph algorithm of the compiler was given a graph it cannot work on (no perfect
+    matching where one is needed, a column out of range); the pass that called it
+    decides what that means for the model."""
+
+
+class NonFiniteMatrixError(BacksimError, FloatingPointError):
+    """A numeric check of the compiler met a matrix with non-finite entries (the model
+    evaluates to inf or nan at the sampled point)."""
 
 
 class StructuralError(BuildError):

@@ -19,6 +19,8 @@ from collections import deque
 from collections.abc import Callable, Hashable, Iterable, Iterator, MutableMapping, Sequence
 from typing import TypeVar
 
+from backsim.compiler.errors import GraphError
+
 __all__ = ["augment", "unmarked", "maximum_matching"]
 
 Row = TypeVar("Row", bound=Hashable)
@@ -145,8 +147,8 @@ def maximum_matching(
 
     Raises
     ------
-    ValueError
-        A row names a column outside ``0 .. n_cols - 1``.
+    GraphError
+        A row names a column outside ``0 .. n_cols - 1`` (a ``ValueError``).
 
     Notes
     -----
@@ -175,7 +177,7 @@ def maximum_matching(
     for i, cols in enumerate(adjacency):
         if cols and (cols[0] < 0 or cols[-1] >= n_cols):
             bad = cols[0] if cols[0] < 0 else cols[-1]
-            raise ValueError(f"row {i} names column {bad}, outside 0 .. {n_cols - 1}")
+            raise GraphError(f"row {i} names column {bad}, outside 0 .. {n_cols - 1}")
     row_of: dict[int, int] = {}  # column -> row
     matched: set[int] = set()
     while _phase(adjacency, row_of, matched):

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 import casadi as ca
 import numpy as np
 
+from backsim.compiler.errors import NonFiniteMatrixError
 from backsim.compiler.ir import Node, ReducedModel
 from backsim.compiler.symbols import SymbolTable
 from backsim.compiler.tearing import solve_linear
@@ -189,7 +190,7 @@ def numerical_rank(
             rows[~(rows > 0)] = 1.0
             scaled = scaled / rows[:, None]
     if not (np.all(np.isfinite(scaled)) and np.all(np.isfinite(rows)) and np.all(np.isfinite(cs))):
-        raise FloatingPointError("matrix with non-finite entries")
+        raise NonFiniteMatrixError("matrix with non-finite entries")
     u, s, vt = np.linalg.svd(scaled)
     top = s[0] if s.size else 0.0
     # With reference row sizes, the rows were of size 1 there: a row that has shrunk

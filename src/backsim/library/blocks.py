@@ -10,6 +10,7 @@ outputs without fixing causality, so connecting a reference to ``u1``, a plant o
 from __future__ import annotations
 
 from backsim.model.component import Component
+from backsim.model.errors import ModelError, ModelTypeError
 from backsim.model.signal import Signal
 from backsim.model.variables import der
 
@@ -26,7 +27,7 @@ class Source(Component):
     def __init__(self, name: str, signal: Signal, *, unit: str = "", nominal: float = 1.0):
         super().__init__(name, f"source: {signal.describe()}")
         if not isinstance(signal, Signal):
-            raise TypeError(f"Source {name!r}: expected a Signal, got {signal!r}")
+            raise ModelTypeError(f"Source {name!r}: expected a Signal, got {signal!r}")
         self.signal = signal
         self.y = self.output("y", unit=unit, nominal=nominal)
         self.bind(self.y, signal)
@@ -86,9 +87,9 @@ class TransferFunction(Component):
         b = [float(v) for v in b]
         a = [float(v) for v in a]
         if not a or a[0] == 0:
-            raise ValueError(f"TransferFunction {name!r}: a[0] (highest power) must not be 0")
+            raise ModelError(f"TransferFunction {name!r}: a[0] (highest power) must not be 0")
         if len(b) > len(a):
-            raise ValueError(f"TransferFunction {name!r}: improper (len(b) > len(a))")
+            raise ModelError(f"TransferFunction {name!r}: improper (len(b) > len(a))")
         n = len(a) - 1
         self.u = self.input("u", nominal=nominal)
         self.y = self.output("y", nominal=nominal)

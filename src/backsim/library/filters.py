@@ -53,11 +53,13 @@ reproduce the coefficients of Modelica's ``Filter`` block to round-off.
 from __future__ import annotations
 
 import math
-import operator
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+
+from backsim.model.arguments import check_integer, check_real
+from backsim.model.errors import ModelError
 
 __all__ = [
     "HALF_POWER",
@@ -70,8 +72,6 @@ __all__ = [
     "Section",
     "bessel_polynomial",
     "canonical_kind",
-    "check_integer",
-    "check_real",
     "design_lowpass",
     "prototype_poles",
 ]
@@ -211,40 +211,11 @@ def canonical_kind(kind: str) -> str:
         for k in KINDS:
             if kind.lower() == k.lower():
                 return k
-    raise ValueError(f"kind must be one of {', '.join(map(repr, KINDS))}; got {kind!r}")
-
-
-def check_integer(name: str, value: object, minimum: int) -> int:
-    """``value`` as an int >= ``minimum``, or a ValueError naming ``name``."""
-    expected = f"{name} must be an integer >= {minimum}"
-    if isinstance(value, bool):
-        raise ValueError(f"{expected}; got {value!r}")
-    try:
-        n = operator.index(value)  # type: ignore[arg-type]
-    except TypeError:
-        raise ValueError(f"{expected}; got {value!r}") from None
-    if n < minimum:
-        raise ValueError(f"{expected}; got {n}")
-    return n
+    raise ModelError(f"kind must be one of {', '.join(map(repr, KINDS))}; got {kind!r}")
 
 
 def _check_order(order: object) -> int:
     return check_integer("order", order, 1)
-
-
-def check_real(name: str, value: object, *, positive: bool = False, nonneg: bool = False) -> float:
-    """``value`` as a finite float (> 0 if ``positive``, >= 0 if ``nonneg``), or a
-    ValueError naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a real number; got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite; got {v!r}")
-    if positive and v <= 0.0:
-        raise ValueError(f"{name} must be > 0; got {v!r}")
-    if nonneg and v < 0.0:
-        raise ValueError(f"{name} must be >= 0; got {v!r}")
-    return v
 
 
 def bessel_polynomial(n: int) -> list[int]:
@@ -310,7 +281,7 @@ def prototype_poles(
 def _check_cutoff_gain(g: object) -> float:
     v = check_real("cutoff_gain", g)
     if not 0.0 < v < 1.0:
-        raise ValueError(f"cutoff_gain must be in (0, 1) (amplitude at f_cut); got {v!r}")
+        raise ModelError(f"cutoff_gain must be in (0, 1) (amplitude at f_cut); got {v!r}")
     return v
 
 
@@ -324,14 +295,14 @@ def _sections_from_poles(poles: np.ndarray, scale: float) -> tuple[Section, ...]
         key=lambda s: -s.zeta,
     )
     if len(real) + 2 * len(pairs) != len(poles):
-        raise ArithmeticError("complex poles of the filter prototype do not come in pairs")
+        raise AssertionError("complex poles of the filter prototype do not come in pairs")
     return tuple(FirstOrderSection(w) for w in real) + tuple(pairs)
 
 
 def design_lowpass(
     kind: str,
     order: int,
-    f_cut: float,
+    f_cut: float | str,
     *,
     normalized: bool = True,
     gain: float = 1.0,
@@ -346,22 +317,23 @@ def design_lowpass(
     order
         Filter order ``n >= 1`` (number of poles).
     f_cut
-        Cut-off frequency [Hz], ``> 0``.
+        Cut-off frequency [Hz], ``> 0``: a number in Hz or a quantity (``"20 Hz"``, a pint
+        quantity), converted by :func:`backsim.units.to_unit`.
     normalized
         CriticalDamping/Bessel: scale the frequency so that ``|H(j*2*pi*f_cut)| =
         cutoff_gain * gain``; otherwise the unmodified filter (see the module docstring).
         Butterworth: no effect (its amplitude at ``f_cut`` is ``1/sqrt(2)`` either way).
     gain
-        Overall gain (DC gain of the filter).
+        Overall gain (DC gain of the filter), a plain number.
     cutoff_gain
         Amplitude at ``f_cut`` of a normalized filter, in (0, 1); :data:`HALF_POWER`
         (default) or :data:`MSL_FILTER_3DB` (Modelica ``Filter`` block).
     """
     kind = canonical_kind(kind)
     n = _check_order(order)
-    fc = check_real("f_cut", f_cut, positive=True)
+    fc = check_real("f_cut", f_cut, unit="Hz", block="design_lowpass", positive=True)
     if not isinstance(normalized, (bool, np.bool_)):
-        raise ValueError(f"normalized must be True or False; got {normalized!r}")
+        raise ModelError(f"normalized must be True or False; got {normalized!r}")
     k = check_real("gain", gain)
     g = _check_cutoff_gain(cutoff_gain)
     poles = prototype_poles(kind, n, bool(normalized), g)

@@ -18,6 +18,7 @@ import math
 from backsim.library.energy import EnergyFlows
 from backsim.library.hydraulics import OVERLAP
 from backsim.model.component import Component
+from backsim.model.errors import ModelError
 from backsim.model.functions import atan, exp, max, reg_root
 from backsim.model.variables import FRACTION, NON_NEGATIVE, POSITIVE, Domain, Parameter, der
 
@@ -160,7 +161,7 @@ def declare_parameters(
     values = {**COMMON, **TABLE_1}
     unknown = set(overrides) - set(values)
     if unknown:
-        raise ValueError(
+        raise ModelError(
             f"{type(component).__name__}: unknown parameters {sorted(unknown)}; "
             f"known: {sorted(values)}"
         )

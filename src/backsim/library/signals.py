@@ -4,6 +4,15 @@ Every class here is a :class:`~backsim.model.signal.Signal`: a known function of
 ``y(t)`` whose derivatives ``y^(k)`` are CasADi expressions. Values carry the unit of the
 variable they drive (SI); time is in seconds, frequencies in Hz, phases in rad.
 
+Times, frequencies and phases take a number in that unit or a quantity, a string
+(``"100 ms"``, ``"2 Hz"``, ``"90 deg"``) or a pint quantity of
+:func:`backsim.units.registry`, converted by :func:`backsim.units.to_unit`:
+``Sine(1, f="2 Hz")``, ``Step(1, start_time="100 ms")``, ``Filter(s, 5, f_cut="1 kHz")``.
+One of another dimension, or Hz given for rad/s, is a :class:`ModelError` naming the
+block, the argument, the value and the unit needed. Values, amplitudes, heights,
+offsets, gains and weights have no declared unit (they take the unit of the driven
+variable) and are plain numbers.
+
 Piecewise signals (:class:`Step`, :class:`Ramp`, :class:`PiecewiseLinear`, :class:`Table`,
 :class:`Sine` with a start time) choose their piece by ``t_seg`` (a time strictly inside the
 current segment between two breakpoints) and evaluate that piece's formula at ``t``; they
@@ -50,10 +59,10 @@ from backsim.library.filters import (
     HALF_POWER,
     LowPassDesign,
     SecondOrderSection,
-    check_integer,
     design_lowpass,
 )
-from backsim.library.filters import check_real as _real
+from backsim.model.arguments import check_integer, check_real
+from backsim.model.errors import ModelError
 from backsim.model.signal import Signal, segment_time
 from backsim.resources import available_memory
 from backsim.units import UnitError, parse_unit, registry
@@ -84,10 +93,15 @@ __all__ = [
 
 def _signal(name: str, value: object) -> Signal:
     if not isinstance(value, Signal):
-        raise ValueError(
+        raise ModelError(
             f"{name} must be a Signal (e.g. Step(...), PiecewiseLinear(...)); got {value!r}"
         )
     return value
+
+
+def _time(block: str, name: str, value: object) -> float:
+    """A time argument [s] of ``block``: a number in s or a quantity (``"100 ms"``)."""
+    return check_real(name, value, unit="s", block=block)
 
 
 def _order_k(k: object) -> int:
@@ -126,7 +140,7 @@ class Constant(Signal):
     value: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "value", _real("value", self.value))
+        object.__setattr__(self, "value", check_real("value", self.value))
 
     def derivative(self, k: int, t: ca.SX, t_seg: ca.SX, x: ca.SX) -> ca.SX:
         return ca.SX(self.value if _order_k(k) == 0 else 0.0)
@@ -157,22 +171,22 @@ class Expression(Signal):
 
     def __post_init__(self) -> None:
         if not callable(self.fn):
-            raise ValueError(f"fn must be a callable t -> SX; got {self.fn!r}")
+            raise ModelError(f"fn must be a callable t -> SX; got {self.fn!r}")
         if not isinstance(self.description, str):
-            raise ValueError(f"description must be a string; got {self.description!r}")
+            raise ModelError(f"description must be a string; got {self.description!r}")
         tau = ca.SX.sym("tau")
         try:
             expr = _sx(self.fn(tau))
         except Exception as exc:  # the user's function failed on an SX argument
-            raise ValueError(
+            raise ModelError(
                 f"fn must accept a casadi SX time and return an SX scalar; calling it failed: "
                 f"{type(exc).__name__}: {exc}"
             ) from exc
         if expr.shape != (1, 1):
-            raise ValueError(f"fn must return a scalar; got shape {expr.shape}")
+            raise ModelError(f"fn must return a scalar; got shape {expr.shape}")
         others = [v for v in ca.symvar(expr) if not ca.is_equal(v, tau)]
         if others:
-            raise ValueError(
+            raise ModelError(
                 f"fn must depend on time only; its result contains {', '.join(map(str, others))}"
             )
         object.__setattr__(self, "_tau", tau)
@@ -197,7 +211,9 @@ class Expression(Signal):
 class Sine(Signal):
     """A sine ``y = offset + amplitude*sin(2*pi*f*(t - t0) + phase)``.
 
-    ``f`` [Hz] >= 0 (the frequency), ``phase`` [rad]. Without ``start_time`` (None) the
+    ``f`` [Hz] >= 0 (the frequency), ``phase`` [rad], ``start_time`` [s] (numbers in these
+    units or quantities, see the module docstring); ``amplitude`` and ``offset`` are
+    plain numbers in the unit of the driven variable. Without ``start_time`` (None) the
     formula holds for all t (``t0 = 0``, ``supplies = inf``). With ``start_time = t0``
     (as Modelica's ``Sources.Sine``) ``y = offset`` for ``t < t0``; the value jumps at
     ``t0`` unless ``sin(phase) = 0`` (supplies 0), otherwise the slope jumps (supplies 1).
@@ -211,12 +227,13 @@ class Sine(Signal):
     start_time: float | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "amplitude", _real("amplitude", self.amplitude))
-        object.__setattr__(self, "f", _real("f (the frequency [Hz])", self.f, nonneg=True))
-        object.__setattr__(self, "phase", _real("phase", self.phase))
-        object.__setattr__(self, "offset", _real("offset", self.offset))
+        object.__setattr__(self, "amplitude", check_real("amplitude", self.amplitude))
+        f = check_real("f (the frequency)", self.f, unit="Hz", block="Sine", nonneg=True)
+        object.__setattr__(self, "f", f)
+        object.__setattr__(self, "phase", check_real("phase", self.phase, unit="rad", block="Sine"))
+        object.__setattr__(self, "offset", check_real("offset", self.offset))
         if self.start_time is not None:
-            object.__setattr__(self, "start_time", _real("start_time", self.start_time))
+            object.__setattr__(self, "start_time", _time("Sine", "start_time", self.start_time))
 
     @property
     def supplies(self) -> float:  # type: ignore[override]
@@ -341,9 +358,10 @@ class _PieceLookup:
 class PiecewiseLinear(Signal):
     """Linear interpolation through ``(times[i], values[i])``, constant outside.
 
-    ``times`` [s] strictly increasing (at least one point), ``values`` in the unit of the
-    driven variable. ``y = values[0]`` before ``times[0]``, ``y = values[-1]`` after
-    ``times[-1]``, in between ``y = v_i + s_i*(t - t_i)`` with the segment slope
+    ``times`` [s] strictly increasing (at least one point; numbers in s or quantities,
+    ``["0 s", "100 ms"]``), ``values`` plain numbers in the unit of the driven variable.
+    ``y = values[0]`` before ``times[0]``, ``y = values[-1]`` after ``times[-1]``, in
+    between ``y = v_i + s_i*(t - t_i)`` with the segment slope
     ``s_i = (v_{i+1} - v_i)/(t_{i+1} - t_i)``. ``y' = s_i`` (0 outside), ``y^(k>=2) = 0``.
     Every knot is a breakpoint (the slope jumps there); ``supplies = 1``. Up to 32 knots the
     piece is selected by a tree of ``if_else`` on ``t_seg``; larger tables use an exact
@@ -358,7 +376,7 @@ class PiecewiseLinear(Signal):
     supplies = 1
 
     def __post_init__(self) -> None:
-        times, values = _knots(self.times, self.values)
+        times, values = _knots(self.times, self.values, type(self).__name__)
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "values", values)
         if len(times) > _TREE_MAX:
@@ -377,9 +395,12 @@ class PiecewiseLinear(Signal):
         return _filter_advice(needed, self.supplies)
 
 
-def _real_sequence(name: str, seq: object) -> tuple[float, ...]:
+def _real_sequence(
+    name: str, seq: object, unit: str | None = None, block: str | None = None
+) -> tuple[float, ...]:
+    """``seq`` as a tuple of finite floats; with ``unit``, items may be quantities."""
     if isinstance(seq, (str, bytes)) or not hasattr(seq, "__iter__"):
-        raise ValueError(f"{name} must be a sequence of real numbers; got {seq!r}")
+        raise ModelError(f"{name} must be a sequence of real numbers; got {seq!r}")
     if isinstance(seq, np.ndarray) and seq.ndim == 1 and seq.dtype.kind in "iuf":
         if np.all(np.isfinite(seq)):  # measured tables: checked at once, not item by item
             return tuple(seq.astype(float).tolist())
@@ -387,22 +408,25 @@ def _real_sequence(name: str, seq: object) -> tuple[float, ...]:
         if np.all(np.isfinite(np.fromiter(seq, float, len(seq)))):
             return seq  # already a tuple of finite floats: kept, not copied
     items = list(seq)  # type: ignore[call-overload]
-    return tuple(_real(f"{name}[{i}]", v) for i, v in enumerate(items))
+    return tuple(check_real(f"{name}[{i}]", v, unit=unit, block=block) for i, v in enumerate(items))
 
 
-def _knots(times: object, values: object) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """``(times, values)`` of a table as tuples of floats, or ValueError naming the first
-    bad entry: at least one point, as many values as times, times strictly increasing."""
-    tt = _real_sequence("times", times)
+def _knots(
+    times: object, values: object, block: str
+) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """``(times, values)`` of a table as tuples of floats (times in s, quantities
+    accepted), or a ModelError naming the first bad entry: at least one point, as many
+    values as times, times strictly increasing."""
+    tt = _real_sequence("times", times, "s", block)
     vv = _real_sequence("values", values)
     if len(tt) == 0:
-        raise ValueError("times must contain at least one point")
+        raise ModelError("times must contain at least one point")
     if len(vv) != len(tt):
-        raise ValueError(f"values must have as many entries as times ({len(tt)}); got {len(vv)}")
+        raise ModelError(f"values must have as many entries as times ({len(tt)}); got {len(vv)}")
     bad = np.flatnonzero(~(np.diff(np.fromiter(tt, float, len(tt))) > 0.0))
     if bad.size:
         i = int(bad[0]) + 1
-        raise ValueError(
+        raise ModelError(
             f"times must be strictly increasing; times[{i}] = {tt[i]!r} follows "
             f"times[{i - 1}] = {tt[i - 1]!r}"
         )
@@ -413,8 +437,10 @@ def _knots(times: object, values: object) -> tuple[tuple[float, ...], tuple[floa
 class Step(Signal):
     """A step ``y = offset`` for ``t < start_time``, ``y = offset + height`` from then on.
 
-    ``start_time`` [s]; ``y^(k>=1) = 0`` (the jump's Dirac impulse is not represented:
-    ``supplies = 0``). At ``start_time`` the new value holds (as Modelica's ``Sources.Step``).
+    ``start_time`` [s] (a number in s or a quantity); ``height`` and ``offset`` are plain
+    numbers in the unit of the driven variable. ``y^(k>=1) = 0`` (the jump's Dirac
+    impulse is not represented: ``supplies = 0``). At ``start_time`` the new value holds
+    (as Modelica's ``Sources.Step``).
     """
 
     height: float
@@ -424,9 +450,9 @@ class Step(Signal):
     supplies = 0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "height", _real("height", self.height))
-        object.__setattr__(self, "start_time", _real("start_time", self.start_time))
-        object.__setattr__(self, "offset", _real("offset", self.offset))
+        object.__setattr__(self, "height", check_real("height", self.height))
+        object.__setattr__(self, "start_time", _time("Step", "start_time", self.start_time))
+        object.__setattr__(self, "offset", check_real("offset", self.offset))
 
     def derivative(self, k: int, t: ca.SX, t_seg: ca.SX, x: ca.SX) -> ca.SX:
         if _order_k(k) > 0:
@@ -449,8 +475,9 @@ class Ramp(Signal):
     """A ramp from ``offset`` to ``offset + height`` during ``[start_time, start_time +
     duration]`` (as Modelica's ``Sources.Ramp``), constant before and after.
 
-    ``duration`` [s] > 0 (use :class:`Step` for a jump); slope ``height/duration`` inside,
-    0 outside; breakpoints at both ends; ``supplies = 1``.
+    ``duration`` [s] > 0 (use :class:`Step` for a jump) and ``start_time`` [s] take a
+    number in s or a quantity; ``height`` and ``offset`` are plain numbers. Slope
+    ``height/duration`` inside, 0 outside; breakpoints at both ends; ``supplies = 1``.
     """
 
     height: float
@@ -461,15 +488,15 @@ class Ramp(Signal):
     supplies = 1
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "height", _real("height", self.height))
-        d = _real("duration", self.duration)
+        object.__setattr__(self, "height", check_real("height", self.height))
+        d = _time("Ramp", "duration", self.duration)
         if d <= 0.0:
-            raise ValueError(f"duration must be > 0 (use Step for a jump); got {d!r}")
+            raise ModelError(f"Ramp: duration must be > 0 s (use Step for a jump); got {d!r}")
         object.__setattr__(self, "duration", d)
-        object.__setattr__(self, "start_time", _real("start_time", self.start_time))
-        object.__setattr__(self, "offset", _real("offset", self.offset))
+        object.__setattr__(self, "start_time", _time("Ramp", "start_time", self.start_time))
+        object.__setattr__(self, "offset", check_real("offset", self.offset))
         if not self.start_time + d > self.start_time:
-            raise ValueError(f"duration {d!r} is too small for start_time {self.start_time!r}")
+            raise ModelError(f"duration {d!r} is too small for start_time {self.start_time!r}")
 
     def _knots(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
         t0 = self.start_time
@@ -666,7 +693,7 @@ def _padded(times: tuple[float, ...], values: tuple[float, ...]) -> tuple[np.nda
     pad = max(1.0, float(tt[-1] - tt[0]), abs(float(tt[0])), abs(float(tt[-1])))
     grid = np.r_[tt[0] - pad, tt, tt[-1] + pad]
     if not (np.all(np.isfinite(grid)) and np.all(np.diff(grid) > 0.0)):
-        raise ValueError("times are too large in magnitude for a sampled table")
+        raise ModelError("times are too large in magnitude for a sampled table")
     return grid, np.r_[vv[0], vv, vv[-1]]
 
 
@@ -705,13 +732,13 @@ class Table(PiecewiseLinear):
     sampled: bool | None = None
 
     def __post_init__(self) -> None:
-        times, values = _knots(self.times, self.values)
+        times, values = _knots(self.times, self.values, type(self).__name__)
         if self.sampled is not None and not isinstance(self.sampled, bool):
-            raise ValueError(f"sampled must be True, False or None; got {self.sampled!r}")
+            raise ModelError(f"sampled must be True, False or None; got {self.sampled!r}")
         sampled = len(times) > SAMPLED_ABOVE if self.sampled is None else self.sampled
         if not sampled and len(times) > MAX_EXACT_POINTS:
             # Each point of an exact table restarts the integrator: 1e6 of them is hours.
-            raise ValueError(
+            raise ModelError(
                 f"an exact table (sampled=False) of {len(times):,} points restarts the "
                 f"integration at each of them; at most {MAX_EXACT_POINTS:,} are accepted: "
                 "leave sampled unset (or True) for measured data"
@@ -807,15 +834,15 @@ class Table(PiecewiseLinear):
           (``unit="m"`` refuses a column ``"x [N]"``); the header's unit is then used.
         """
         if not isinstance(time_column, str) or not time_column:
-            raise ValueError(f"time_column must be a non-empty string; got {time_column!r}")
+            raise ModelError(f"time_column must be a non-empty string; got {time_column!r}")
         if not isinstance(value_column, str) or not value_column:
-            raise ValueError(f"value_column must be a non-empty string; got {value_column!r}")
+            raise ModelError(f"value_column must be a non-empty string; got {value_column!r}")
         if not isinstance(delimiter, str) or len(delimiter) != 1:
-            raise ValueError(f"delimiter must be a single character; got {delimiter!r}")
+            raise ModelError(f"delimiter must be a single character; got {delimiter!r}")
         want = _parse_unit_arg("unit", unit)
         want_t = _parse_unit_arg("time_unit", time_unit)
         if want_t is not None and not _is_time(want_t):
-            raise ValueError(f"time_unit must be a unit of time; got {time_unit!r}")
+            raise ModelError(f"time_unit must be a unit of time; got {time_unit!r}")
         path = Path(path)
         if path.exists() and not path.is_file():
             # A folder, FIFO or device (/dev/zero) would block or never end.
@@ -841,7 +868,7 @@ class Table(PiecewiseLinear):
                 ti = _find_column(path, header, header_line, time_column, "time_column")
                 vi = _find_column(path, header, header_line, value_column, "value_column")
                 if ti == vi:
-                    raise ValueError("time_column and value_column name the same column")
+                    raise ModelError("time_column and value_column name the same column")
                 t_name, t_unit_text = _split_header(header[ti])
                 v_name, v_unit_text = _split_header(header[vi])
                 t_unit = _header_unit(path, header_line, header[ti], t_unit_text)
@@ -927,11 +954,11 @@ def _parse_unit_arg(name: str, unit: str | None) -> Any:
     if unit is None:
         return None
     if not isinstance(unit, str) or not unit.strip():
-        raise ValueError(f"{name} must be a unit string such as 'mm' or None; got {unit!r}")
+        raise ModelError(f"{name} must be a unit string such as 'mm' or None; got {unit!r}")
     try:
         return _unit(unit)
     except UnitError as exc:
-        raise ValueError(f"{name}: {unit!r} is not a known unit ({exc.problem})") from None
+        raise ModelError(f"{name}: {unit!r} is not a known unit ({exc.problem})") from None
 
 
 def _header_unit(path: Path, line: int, cell: str, text: str | None) -> Any:
@@ -1005,7 +1032,7 @@ class Gain(Signal):
 
     def __post_init__(self) -> None:
         _signal("signal", self.signal)
-        object.__setattr__(self, "k", _real("k", self.k))
+        object.__setattr__(self, "k", check_real("k", self.k))
 
     @property
     def supplies(self) -> float:  # type: ignore[override]
@@ -1050,22 +1077,22 @@ class Sum(Signal):
         items: Sequence[Any] = signals
         if signals and isinstance(signals[0], (list, tuple)):
             if len(signals) > 2:
-                raise ValueError("Sum(signals, weights) takes at most two positional arguments")
+                raise ModelError("Sum(signals, weights) takes at most two positional arguments")
             items = signals[0]
             if len(signals) == 2:
                 if weights is not None:
-                    raise ValueError("weights given both positionally and as a keyword")
+                    raise ModelError("weights given both positionally and as a keyword")
                 weights = signals[1]
         items = tuple(items)
         if not items:
-            raise ValueError("Sum needs at least one signal")
+            raise ModelError("Sum needs at least one signal")
         sigs = tuple(_signal(f"signals[{i}]", s) for i, s in enumerate(items))
         if weights is None:
             w: tuple[float, ...] = (1.0,) * len(sigs)
         else:
             w = _real_sequence("weights", weights)
             if len(w) != len(sigs):
-                raise ValueError(f"weights must have {len(sigs)} entries (one per signal)")
+                raise ModelError(f"weights must have {len(sigs)} entries (one per signal)")
         object.__setattr__(self, "signals", sigs)
         object.__setattr__(self, "weights", w)
 
@@ -1118,7 +1145,8 @@ class Sum(Signal):
 class Filter(Signal):
     """A low-pass filtered signal ``y = H(s) u`` as Modelica's ``Blocks.Continuous.Filter``.
 
-    ``signal`` is the input ``u``; ``order`` >= 1, ``f_cut`` [Hz], ``kind`` one of
+    ``signal`` is the input ``u``; ``order`` >= 1, ``f_cut`` [Hz] (a number in Hz or a
+    quantity, ``"20 Hz"``), ``kind`` one of
     ``"CriticalDamping"``, ``"Bessel"``, ``"Butterworth"``, ``normalized`` and ``gain`` (DC
     gain) as in :func:`backsim.library.filters.design_lowpass` (``cutoff_gain``: amplitude
     at ``f_cut`` of a normalized CriticalDamping/Bessel filter, 1/sqrt(2) by default).
@@ -1151,7 +1179,7 @@ class Filter(Signal):
         d = design_lowpass(
             self.kind,
             self.order,
-            self.f_cut,
+            check_real("f_cut", self.f_cut, unit="Hz", block="Filter", positive=True),
             normalized=self.normalized,
             gain=self.gain,
             cutoff_gain=self.cutoff_gain,
@@ -1221,7 +1249,7 @@ class Filter(Signal):
         return ca.vertcat(*rhs, self.signal.state_rhs(t, t_seg, inner))
 
     def initial_state(self, t0: float) -> np.ndarray:
-        t0 = _real("t0", t0)
+        t0 = check_real("t0", t0)
         inner = np.asarray(self.signal.initial_state(t0), dtype=float).ravel()
         y0 = self.gain * _value_at(self.signal, t0, inner)
         own: list[float] = []
@@ -1252,21 +1280,22 @@ class Spline(Signal):
     results record at source discontinuities, and splits the samples into pieces, each a
     C2 cubic B-spline (linear if it has fewer than 4 samples), constant outside. Use it to
     feed a backward result into a forward simulation: ``Spline.from_result(res, "u")``.
-    Supplies 2 derivatives, exact for the spline.
+    Supplies 2 derivatives, exact for the spline. ``times`` [s] (numbers in s or
+    quantities), ``values`` plain numbers in the unit of the driven variable.
     """
 
     supplies = 2
 
     def __init__(self, times: Sequence[float], values: Sequence[float], name: str = "samples"):
-        t = np.asarray(times, dtype=float).ravel()
-        v = np.asarray(values, dtype=float).ravel()
+        t = _samples("times", times, "s")
+        v = _samples("values", values, None)
         if t.shape != v.shape or t.size < 2:
-            raise ValueError("Spline: times and values must be arrays of the same length >= 2")
+            raise ModelError("Spline: times and values must be arrays of the same length >= 2")
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
-            raise ValueError("Spline: times and values must be finite")
+            raise ModelError("Spline: times and values must be finite")
         dt = np.diff(t)
         if np.any(dt < 0) or np.any((dt[1:] == 0) & (dt[:-1] == 0)):
-            raise ValueError("Spline: times must increase (a time may repeat once, at a jump)")
+            raise ModelError("Spline: times must increase (a time may repeat once, at a jump)")
         cuts = [0, *(int(i) + 1 for i in np.flatnonzero(dt == 0)), t.size]
         self.name = name
         self.pieces: list[tuple[float, float, ca.Function]] = []
@@ -1299,6 +1328,14 @@ class Spline(Signal):
 
     def describe(self) -> str:
         return f"a spline of the samples of {self.name}"
+
+
+def _samples(name: str, seq: object, unit: str | None) -> np.ndarray:
+    """A Spline's samples as a flat float array: an array as it is, any other sequence
+    item by item (times in s or quantities)."""
+    if isinstance(seq, np.ndarray) and seq.dtype.kind in "iuf":
+        return np.asarray(seq, dtype=float).ravel()
+    return np.asarray(_real_sequence(name, seq, unit, "Spline"), dtype=float)
 
 
 def _safe(name: str) -> str:

@@ -1,6 +1,7 @@
 """The modeling language: variables, equations, components, connectors, models."""
 
-from backsim.model.component import Component, Connector, ModelError
+from backsim.model.component import Component, Connector
+from backsim.model.errors import ModelError, ModelTypeError
 from backsim.model.expr import Equation, Expr, time
 from backsim.model.model import Model
 from backsim.model.signal import Signal
@@ -23,6 +24,7 @@ __all__ = [
     "FRACTION",
     "Model",
     "ModelError",
+    "ModelTypeError",
     "NON_NEGATIVE",
     "POSITIVE",
     "Parameter",

@@ -15,7 +15,8 @@ from collections.abc import Iterator, Mapping
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Unpack
 
-from backsim.errors import BacksimError
+from backsim.errors import did_you_mean
+from backsim.model.errors import ModelError
 from backsim.model.expr import Equation
 from backsim.model.variables import Parameter, ParameterAttributes, Variable, check_name
 
@@ -23,10 +24,6 @@ if TYPE_CHECKING:
     from backsim.model.signal import Signal
 
 __all__ = ["Component", "Connector", "ModelError"]
-
-
-class ModelError(BacksimError, ValueError):
-    """A mistake in how a model is written (names the component and what to do)."""
 
 
 class Component:
@@ -197,10 +194,9 @@ class Component:
             if last and part in node._parameters:
                 return node._parameters[part]
             known = sorted([*node._children, *node._variables, *node._parameters])
-            hint = _closest(part, known)
             raise ModelError(
                 f"no {part!r} in {node.path_or_name or 'the model'} (looking up {path!r})"
-                + (f"; did you mean {hint!r}?" if hint else f"; it has {', '.join(known)}")
+                + (did_you_mean(part, known) or f"; it has {', '.join(known)}")
             )
         return node
 
@@ -250,10 +246,3 @@ def _describe(end: object) -> str:
 def _owner_path(var: Variable) -> str:
     owner = var.owner
     return owner.path_or_name if isinstance(owner, Component) else "?"
-
-
-def _closest(name: str, candidates: list[str]) -> str | None:
-    import difflib
-
-    match = difflib.get_close_matches(name, candidates, n=1, cutoff=0.6)
-    return match[0] if match else None

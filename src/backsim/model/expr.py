@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING, Union
 
 import casadi as ca
 
+from backsim.model.errors import ModelTypeError
+
 if TYPE_CHECKING:
     from backsim.model.variables import Variable
 
@@ -29,7 +31,7 @@ def as_sx(value: ExprLike) -> ca.SX:
         return ca.SX(float(value))
     if isinstance(value, ca.SX):
         return value
-    raise TypeError(
+    raise ModelTypeError(
         f"cannot use {value!r} of type {type(value).__name__} in an equation; "
         "expected a variable, parameter, expression or number"
     )
@@ -91,7 +93,7 @@ class Expr:
         return Equation(self.sx, as_sx(o))  # type: ignore[arg-type]
 
     def __ne__(self, o: object) -> bool:  # pragma: no cover - guard
-        raise TypeError("'!=' is not an equation; write lhs == rhs")
+        raise ModelTypeError("'!=' is not an equation; write lhs == rhs")
 
     def __lt__(self, o: ExprLike) -> Expr:
         return Expr(self.sx < as_sx(o))
@@ -106,7 +108,7 @@ class Expr:
         return Expr(self.sx >= as_sx(o))
 
     def __bool__(self) -> bool:
-        raise TypeError(
+        raise ModelTypeError(
             "a symbolic expression has no truth value; use backsim.if_else(cond, a, b) "
             "instead of Python's if/and/or"
         )
@@ -132,7 +134,7 @@ class Equation:
         return Equation(self.lhs, self.rhs, label)
 
     def __bool__(self) -> bool:
-        raise TypeError(
+        raise ModelTypeError(
             "an equation has no truth value; pass it to Component.equations(...) "
             "(did you compare two variables with == in Python code?)"
         )

@@ -21,6 +21,8 @@ from abc import ABC, abstractmethod
 import casadi as ca
 import numpy as np
 
+from backsim.model.errors import ModelError
+
 __all__ = ["Signal", "segment_time"]
 
 
@@ -86,11 +88,11 @@ class Signal(ABC):
         """
         times = np.asarray(times, dtype=float)
         if times.ndim != 1:
-            raise ValueError(f"times must be a 1-D array; got shape {times.shape}")
+            raise ModelError(f"times must be a 1-D array; got shape {times.shape}")
         if times.size == 0:
             return np.empty(0)
         if np.any(np.diff(times) < 0) or not np.all(np.isfinite(times)):
-            raise ValueError("times must be finite and non-decreasing")
+            raise ModelError("times must be finite and non-decreasing")
         breaks = tuple(sorted({float(b) for b in self.breakpoints()}))
         t = ca.SX.sym("t")
         ts = ca.SX.sym("t_seg")

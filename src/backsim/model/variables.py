@@ -16,6 +16,7 @@ from typing import Literal, TypedDict
 
 import casadi as ca
 
+from backsim.model.errors import ModelError, ModelTypeError
 from backsim.model.expr import Expr
 
 __all__ = [
@@ -106,20 +107,20 @@ class Variable(Expr):
     ):
         _check_quantity_name(name)
         if kind not in VARIABLE_KINDS:
-            raise ValueError(f"variable {name!r}: kind must be one of {VARIABLE_KINDS}")
+            raise ModelError(f"variable {name!r}: kind must be one of {VARIABLE_KINDS}")
         if state_select not in ("default", "prefer", "avoid"):
-            raise ValueError(f"variable {name!r}: state_select must be default/prefer/avoid")
+            raise ModelError(f"variable {name!r}: state_select must be default/prefer/avoid")
         for label, value in (("start", start), ("nominal", nominal), ("min", min), ("max", max)):
             if isinstance(value, Parameter):
                 continue
             if value is not None and not math.isfinite(float(value)):
-                raise ValueError(f"variable {name!r}: {label} must be a finite number")
+                raise ModelError(f"variable {name!r}: {label} must be a finite number")
         lo = min.value if isinstance(min, Parameter) else min
         hi = max.value if isinstance(max, Parameter) else max
         if lo is not None and hi is not None and lo > hi:
-            raise ValueError(f"variable {name!r}: min {lo} is above max {hi}")
+            raise ModelError(f"variable {name!r}: min {lo} is above max {hi}")
         if nominal is not None and nominal <= 0:
-            raise ValueError(f"variable {name!r}: nominal must be positive")
+            raise ModelError(f"variable {name!r}: nominal must be positive")
         super().__init__(ca.SX.sym(name), None)
         self.origin = (self, 0)
         self.name = name
@@ -172,16 +173,16 @@ class Domain:
         for label, end in (("min", self.min), ("max", self.max)):
             if end is not None:
                 if isinstance(end, bool) or not isinstance(end, (int, float)):
-                    raise ValueError(f"domain: {label} must be a number or None, got {end!r}")
+                    raise ModelError(f"domain: {label} must be a number or None, got {end!r}")
                 if not math.isfinite(end):
-                    raise ValueError(f"domain: {label} must be finite (None: unbounded)")
+                    raise ModelError(f"domain: {label} must be finite (None: unbounded)")
                 object.__setattr__(self, label, float(end))
         if (self.min is None and self.min_open) or (self.max is None and self.max_open):
-            raise ValueError("domain: an open end needs its bound (min_open with min, ...)")
+            raise ModelError("domain: an open end needs its bound (min_open with min, ...)")
         lo, hi = self.min, self.max
         if lo is not None and hi is not None:
             if lo > hi or (lo == hi and (self.min_open or self.max_open)):
-                raise ValueError(f"domain: {self.describe()} holds no value")
+                raise ModelError(f"domain: {self.describe()} holds no value")
 
     def contains(self, value: float) -> bool:
         """Whether ``value`` [the parameter's unit] is admissible (NaN never is)."""
@@ -292,11 +293,11 @@ class Parameter(Expr):
         try:
             value = float(value)
         except (TypeError, ValueError):
-            raise ValueError(f"parameter {name!r}: value {value!r} is not a number") from None
+            raise ModelError(f"parameter {name!r}: value {value!r} is not a number") from None
         if not math.isfinite(value):
-            raise ValueError(f"parameter {name!r}: value must be finite, got {value}")
+            raise ModelError(f"parameter {name!r}: value must be finite, got {value}")
         if domain is not None and not isinstance(domain, Domain):
-            raise TypeError(f"parameter {name!r}: domain must be a Domain, got {domain!r}")
+            raise ModelTypeError(f"parameter {name!r}: domain must be a Domain, got {domain!r}")
         super().__init__(ca.SX.sym(name), None)
         self.name = name
         self.value = value
@@ -318,12 +319,12 @@ class Parameter(Expr):
             joint = domain if before is None else before.intersect(domain)
         except ValueError:
             assert before is not None
-            raise ValueError(
+            raise ModelError(
                 f"parameter {self.name!r}: no value is both {before.describe(self.unit)} "
                 f"and {domain.describe(self.unit)}"
             ) from None
         if not joint.contains(self.value):
-            raise ValueError(
+            raise ModelError(
                 f"parameter {self.name!r}: its value {_amount(self.value, self.unit)} is "
                 f"outside its domain; it must be {joint.describe(self.unit)}"
             )
@@ -339,10 +340,10 @@ def der(x: Expr, order: int = 1) -> Expr:
     ``der(x)`` is dx/dt; ``der(x, 2)`` and ``der(der(x))`` are d2x/dt2.
     """
     if not isinstance(order, int) or order < 1:
-        raise ValueError(f"der(): order must be a positive integer, got {order!r}")
+        raise ModelError(f"der(): order must be a positive integer, got {order!r}")
     origin = x.origin if isinstance(x, Expr) else None
     if origin is None:
-        raise TypeError(
+        raise ModelTypeError(
             f"der() takes a variable or a derivative of one, not the expression {x}; "
             "introduce a variable v with the equation v == (expression) and write der(v)"
         )
@@ -356,12 +357,12 @@ def _default_nominal(start: float) -> float:
 
 def check_name(name: str) -> None:
     if not isinstance(name, str) or not name.isidentifier():
-        raise ValueError(f"{name!r} is not a valid name: use letters, digits and underscores")
+        raise ModelError(f"{name!r} is not a valid name: use letters, digits and underscores")
     if name.startswith("__"):
-        raise ValueError(f"{name!r}: names starting with '__' are reserved for the compiler")
+        raise ModelError(f"{name!r}: names starting with '__' are reserved for the compiler")
 
 
 def _check_quantity_name(name: str) -> None:
     check_name(name)
     if name == "time":
-        raise ValueError("'time' is reserved for simulation time (backsim.time): rename it")
+        raise ModelError("'time' is reserved for simulation time (backsim.time): rename it")

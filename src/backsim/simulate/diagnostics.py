@@ -10,6 +10,7 @@ import numpy as np
 
 from backsim.compiler.codegen import CompiledModel
 from backsim.compiler.sampling import numerical_rank
+from backsim.formatting import with_unit
 from backsim.simulate.errors import InverseUnstableError
 
 __all__ = [
@@ -170,7 +171,9 @@ def limits_broken(
             if limit is None:
                 continue
             if (value < limit) if side.startswith("below") else (value > limit):
-                broken.append(f"{info.name} = {value:.4g} {info.unit} is {side} {limit:.4g}")
+                broken.append(
+                    f"{info.name} = {with_unit(f'{value:.4g}', info.unit)} is {side} {limit:.4g}"
+                )
     if not broken:
         return ""
     return (

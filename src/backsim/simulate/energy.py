@@ -2,15 +2,18 @@
 
 The energies are the model's own cumulated energy variables [J] (states integrated with
 the model, :mod:`backsim.library.energy`), so a balance is the *difference* of each one
-between the bounds of an interval, linearly interpolated on the output grid: it closes to
-the integrator's tolerance, not to a quadrature error of the grid. Which variable is the
-energy drawn, which the energy delivered and which the losses is an
-:class:`~backsim.library.energy.EnergyFlows`: declared by the model, given by the caller
+between the bounds of an interval: it closes to the integrator's tolerance, not to a
+quadrature error of the grid. A bound that is an output point (give the phase bounds to
+``build(output_times=...)``) is read exactly; one that is not is interpolated linearly
+between output points, and the summary says so in its :attr:`EnergySummary.notes`.
+Which variable is the energy drawn, which the energy delivered and which the losses is an
+:class:`~backsim.model.energy.EnergyFlows`: declared by the model, given by the caller
 or, in a study, by the case file's ``[report]``.
 """
 
 from __future__ import annotations
 
+import html
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -18,11 +21,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from backsim.errors import BacksimError
-from backsim.library.energy import EnergyFlows
-from backsim.model.component import Component
-from backsim.model.model import Model
-from backsim.simulate.inputs import did_you_mean
+from backsim.errors import BacksimError, did_you_mean
+from backsim.formatting import is_noise, scale_of
+from backsim.model.energy import EnergyFlows, declared_flows
 from backsim.simulate.limits import Phases, Violation
 from backsim.units import UnitError, same_dimension
 
@@ -36,6 +37,7 @@ __all__ = [
     "declared_flows",
     "energy_balance",
     "energy_summary",
+    "is_output_point",
 ]
 
 
@@ -121,14 +123,20 @@ class EnergySummary:
     """What a run did with energy: the balance over the whole run (``total``) and over
     each phase (name -> balance), and the limit violations, each naming its phases.
 
-    ``repr()`` is a small table; :meth:`to_frame` a :class:`pandas.DataFrame` with one
-    row per interval; :meth:`to_dict` plain data (SI units in the keys).
+    ``notes``: what the reader should know about the numbers, such as a phase bound
+    that is not an output point (its energies are then interpolated between output
+    points, not read exactly).
+
+    ``repr()`` is a small table (in a notebook an HTML table); :meth:`to_frame` a
+    :class:`pandas.DataFrame` with one row per interval; :meth:`to_dict` plain data (SI
+    units in the keys).
     """
 
     total: EnergyBalance
     phases: Mapping[str, EnergyBalance] = field(default_factory=dict)
     violations: tuple[Violation, ...] = ()
     flows: EnergyFlows | None = None
+    notes: tuple[str, ...] = ()
 
     def __iter__(self) -> Iterator[tuple[str, EnergyBalance]]:
         """``("total", balance)``, then each phase's."""
@@ -140,6 +148,7 @@ class EnergySummary:
             "total": self.total.to_dict(),
             "phases": {name: b.to_dict() for name, b in self.phases.items()},
             "violations": [v.to_dict() for v in self.violations],
+            "notes": list(self.notes),
         }
 
     def to_frame(self) -> Any:
@@ -152,7 +161,9 @@ class EnergySummary:
         frame.index.name = "interval"
         return frame
 
-    def __repr__(self) -> str:
+    def _table(self) -> list[list[str]]:
+        """The rows of :meth:`__repr__` and :meth:`_repr_html_`: a head, then one row
+        per quantity (label, then one cell per interval)."""
         columns = dict(self)
         kinds = list(self.total.losses)
         rows: list[tuple[str, list[float | None], str]] = [
@@ -170,19 +181,53 @@ class EnergySummary:
             eff = [None if b.efficiency is None else 100 * b.efficiency for b in columns.values()]
             rows.append(("efficiency [%]", eff, "{:.4g}"))
         head = [""] + [f"{name} ({b.start:g}-{b.end:g} s)" for name, b in columns.items()]
-        body = [
-            [label, *("-" if v is None else fmt.format(v) for v in values)]
-            for label, values, fmt in rows
-        ]
-        widths = [max(len(r[i]) for r in [head, *body]) for i in range(len(head))]
+        # Round-off against the energy drawn (or against 100 %) is shown as 0, not as
+        # -4.3e-10 J or -1.2e-11 % (backsim.formatting.is_noise).
+        energy_scale = scale_of(v for _, values, _ in rows[:1] for v in values)
+
+        def shown(label: str, v: float | None, fmt: str) -> str:
+            if v is None:
+                return "-"
+            scale = 100.0 if label.startswith("efficiency") else energy_scale
+            return fmt.format(0.0 if is_noise(v, scale) else v)
+
+        body = [[label, *(shown(label, v, fmt) for v in values)] for label, values, fmt in rows]
+        return [head, *body]
+
+    def _violations_line(self) -> str:
+        n = len(self.violations)
+        return f"{n} limit violation{'s' if n != 1 else ''}" + (":" if n else "")
+
+    def __repr__(self) -> str:
+        table = self._table()
+        widths = [max(len(r[i]) for r in table) for i in range(len(table[0]))]
         lines = ["EnergySummary"]
-        for r in [head, *body]:
+        for r in table:
             cells = [r[0].ljust(widths[0])] + [c.rjust(w) for c, w in zip(r[1:], widths[1:])]
             lines.append("  " + "  ".join(cells).rstrip())
-        n = len(self.violations)
-        lines.append(f"  {n} limit violation{'s' if n != 1 else ''}" + (":" if n else ""))
+        lines.append(f"  {self._violations_line()}")
         lines += [f"    {v.describe()}" for v in self.violations]
+        lines += [f"  note: {n}" for n in self.notes]
         return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        """The table of :meth:`__repr__` as HTML, for notebooks."""
+        head, *body = self._table()
+        esc = html.escape
+
+        def row(cells: list[str], tag: str) -> str:
+            first = f"<{tag} style='text-align:left'>{esc(cells[0])}</{tag}>"
+            rest = "".join(f"<{tag} style='text-align:right'>{esc(c)}</{tag}>" for c in cells[1:])
+            return f"<tr>{first}{rest}</tr>"
+
+        rows = row(head, "th") + "".join(row(r, "td") for r in body)
+        items = [esc(v.describe()) for v in self.violations]
+        items += [f"note: {esc(n)}" for n in self.notes]
+        extra = "".join(f"<li>{i}</li>" for i in items)
+        return (
+            f"<table><caption>backsim EnergySummary</caption>{rows}</table>"
+            f"<p>{esc(self._violations_line())}</p>" + (f"<ul>{extra}</ul>" if extra else "")
+        )
 
 
 def energy_summary(
@@ -223,30 +268,17 @@ def energy_summary(
         name: energy_balance(result, flows, start, end)
         for name, (start, end) in (phases or {}).items()
     }
-    return EnergySummary(total, MappingProxyType(by_phase), violations, flows)
+    notes = tuple(
+        f"phase {name!r}: its {side} {bound:g} s is not an output point, so the energies "
+        "there are interpolated between output points; give the phase bounds to "
+        "build(output_times=...) to read them exactly"
+        for name, (start, end) in (phases or {}).items()
+        for side, bound in (("start", start), ("end", end))
+        if not is_output_point(t, bound)
+    )
+    return EnergySummary(total, MappingProxyType(by_phase), violations, flows, notes)
 
 
-def declared_flows(model: Model) -> EnergyFlows | None:
-    """The energy flows ``model`` declares: those of its system component
-    (``energy_flows``), else those of the one sub-component that declares them (named
-    from the system). None if none declares any, or several sub-components do."""
-    own = _flows_of(model.system)
-    if own is not None:
-        return own
-    found = [
-        flows.under(c.path_or_name)
-        for c in _descendants(model.system)
-        if (flows := _flows_of(c)) is not None
-    ]
-    return found[0] if len(found) == 1 else None
-
-
-def _flows_of(component: Component) -> EnergyFlows | None:
-    flows = getattr(component, "energy_flows", None)
-    return flows if isinstance(flows, EnergyFlows) else None
-
-
-def _descendants(component: Component) -> Iterator[Component]:
-    for child in component.children():
-        yield child
-        yield from _descendants(child)
+def is_output_point(time: np.ndarray, t: float) -> bool:
+    """Whether ``t`` [s] is one of the output times ``time`` (to round-off)."""
+    return bool(len(time)) and bool(np.min(np.abs(time - t)) <= 1e-12 * max(1.0, abs(t)))

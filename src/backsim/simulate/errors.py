@@ -5,21 +5,46 @@ from __future__ import annotations
 from backsim.errors import BacksimError
 
 __all__ = [
+    "ResultError",
     "SimulationError",
     "ParameterDomainError",
     "InitializationError",
     "InverseUnstableError",
     "NotInvertibleError",
+    "UnknownOptionError",
 ]
 
 
 class SimulationError(BacksimError, RuntimeError):
-    """The simulation failed; ``partial`` holds the result up to the failure (or None)."""
+    """The simulation failed.
 
-    def __init__(self, message: str, *, time: float | None = None, partial: object = None):
+    Attributes
+    ----------
+    time:
+        The simulation time [s] of the failure, where known (else None).
+    partial:
+        The :class:`~backsim.simulate.result.Result` up to the failure, or None.
+    variant:
+        The name of the case variant whose run failed, where a study ran it (else None).
+    finished:
+        What the study had finished before this run failed (its per-variant runs, in
+        order), for the caller to keep; empty outside a study.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        time: float | None = None,
+        partial: object = None,
+        variant: str | None = None,
+        finished: tuple[object, ...] = (),
+    ) -> None:
         super().__init__(message)
         self.time = time
         self.partial = partial
+        self.variant = variant
+        self.finished = finished
 
 
 class ParameterDomainError(SimulationError):
@@ -47,3 +72,13 @@ class InverseUnstableError(SimulationError):
 class NotInvertibleError(SimulationError):
     """A freed input has no effect on a prescribed output at a point of the run: the
     system for the highest derivatives is singular there, and no inverse exists."""
+
+
+class ResultError(BacksimError, ValueError):
+    """A question the result of a run cannot answer (no values of a variable to take
+    the extremes of)."""
+
+
+class UnknownOptionError(BacksimError, TypeError):
+    """A keyword that is not an option of the function it was given to (``rtoll=``);
+    the message names the closest options."""

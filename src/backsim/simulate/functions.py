@@ -53,10 +53,11 @@ class FastFunction:
         self.inputs = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
         self.outputs = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
         self._buffer, self.evaluate = f.buffer()
+        # (CasADi's stubs ask for a size the wrapper takes from the buffer itself.)
         for i, a in enumerate(self.inputs):
-            self._buffer.set_arg(i, memoryview(a))
+            self._buffer.set_arg(i, memoryview(a))  # type: ignore[call-arg, arg-type]
         for i, a in enumerate(self.outputs):
-            self._buffer.set_res(i, memoryview(a))
+            self._buffer.set_res(i, memoryview(a))  # type: ignore[call-arg, arg-type]
         self._shapes = [f.size_out(i) for i in range(f.n_out())]
         # Sparse outputs (a Jacobian with structural zeros) are scattered into dense ones.
         self._scatter: list[tuple[np.ndarray, np.ndarray] | None] = []

@@ -1,4 +1,5 @@
-"""The output grid and the segments between the sources' discontinuities."""
+"""The output grid, the segments between the sources' discontinuities, and the memory
+the results on it will take."""
 
 from __future__ import annotations
 
@@ -8,8 +9,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from backsim.compiler.errors import BuildError
+from backsim.resources import available_memory, format_bytes
 
-__all__ = ["OutputGrid", "output_grid"]
+__all__ = ["RESULT_BYTES_PER_VALUE", "OutputGrid", "check_result_memory", "output_grid"]
 
 #: Most output points a run may record (memory: a few hundred bytes per point and
 #: variable); a finer grid is refused before anything is allocated.
@@ -37,10 +39,14 @@ def output_grid(
     breakpoints: tuple[float, ...],
     output_step: float | None = None,
     n_points: int = 501,
+    output_times: tuple[float, ...] = (),
 ) -> OutputGrid:
-    """The grid of a run over ``[t_start, t_end]`` [s].
+    """The grid of a run over ``[t_start, t_end]`` [s]: every ``output_step`` (or
+    ``n_points`` equally spaced points), and every one of ``output_times`` (such as
+    phase bounds, so that values there are read, not interpolated).
 
-    Output times within 1e-9 s of an edge are dropped (the edge is recorded instead).
+    Output times within 1e-9 s of an edge are dropped (the edge is recorded instead),
+    and grid times within 1e-9 s of one of ``output_times`` give way to it.
     Raises :class:`BuildError` for a non-positive step or a grid of more than
     :data:`MAX_OUTPUT_POINTS` points.
     """
@@ -67,9 +73,35 @@ def output_grid(
         grid = grid[grid <= t_end + 1e-12]
     else:
         grid = np.linspace(t_start, t_end, int(n_points))
+    extra = np.clip(np.array(sorted(set(output_times)), dtype=float), t_start, t_end)
+    if len(extra):
+        # (an output time outside the interval is refused by the options)
+        near = np.min(np.abs(grid[:, None] - extra[None, :]), axis=1) <= 1e-9
+        grid = np.union1d(grid[~near], extra)
     edges = np.array([t_start, *sorted(b for b in breakpoints if t_start < b < t_end), t_end])
     segments = []
     for a, b in itertools.pairwise(edges):
         inside = grid[(grid > a + 1e-9) & (grid < b - 1e-9)]
         segments.append(np.concatenate([inside, [b]]))
     return OutputGrid(edges=edges, segments=tuple(segments))
+
+
+#: Bytes a recorded value costs, all copies counted: the result's arrays, the
+#: interpolation of tearing variables at output points, and a table written from it.
+RESULT_BYTES_PER_VALUE = 32
+
+
+def check_result_memory(grid: OutputGrid, columns: int) -> None:
+    """Refuse, before anything is allocated, a run whose results would not fit in the
+    memory left (output points of ``grid`` times ``columns`` recorded variables);
+    raises :class:`BuildError`."""
+    points = 1 + sum(len(seg) for seg in grid.segments)
+    need = points * max(columns, 1) * RESULT_BYTES_PER_VALUE
+    avail = available_memory()
+    if avail is not None and need > avail:
+        raise BuildError(
+            f"the results would take about {format_bytes(need)} ({points:,} output points "
+            f"x {columns} variables), but {format_bytes(avail)} of memory is available: "
+            "choose a larger output step; limits and extremes are found between output "
+            "points whatever the step"
+        )

@@ -18,13 +18,11 @@ Example
 
 from __future__ import annotations
 
-import difflib
-import math
 from collections.abc import Iterable
 from typing import Any
 
-from backsim.errors import BacksimError
-from backsim.units import UnitError, convert, dimension, parse_quantity, parse_unit
+from backsim.errors import BacksimError, did_you_mean
+from backsim.units import UnitError, to_unit
 
 __all__ = [
     "Amount",
@@ -53,35 +51,15 @@ class UnknownNameError(BacksimError, KeyError):
         return str(self.args[0]) if self.args else ""
 
 
-def did_you_mean(name: str, known: Iterable[str]) -> str:
-    """``"; did you mean a, b?"`` with up to three names of ``known`` close to ``name``,
-    or ``""`` if none is close."""
-    close = difflib.get_close_matches(name, list(known), n=3)
-    return f"; did you mean {', '.join(close)}?" if close else ""
-
-
 def unknown_name(what: str, name: str, known: Iterable[str]) -> UnknownNameError:
     """The error for ``name``, which is not one of ``known`` (``what``: "parameter", ...),
     with up to three close names as a hint."""
     return UnknownNameError(f"unknown {what} {name!r}{did_you_mean(name, known)}")
 
 
-def _is_quantity(value: object) -> bool:
-    """A pint quantity (of any registry): it has a magnitude and units."""
-    return hasattr(value, "magnitude") and hasattr(value, "units")
-
-
-def _angular_mismatch(given: Any, target: Any) -> bool:
-    """Hz given where rad/s is meant, or the reverse: pint takes 1 Hz for 1 rad/s, but
-    the two differ by 2*pi."""
-    if given.dimensionality != parse_unit("1/s").dimensionality:
-        return False
-    g, t = str(given), str(target)
-    return ("hertz" in g and "radian" in t) or ("radian" in g and "hertz" in t)
-
-
 def in_unit(value: Amount, unit: str, what: str) -> float:
-    """``value`` in ``unit`` (the model's unit of ``what``, such as ``"parameter m"``).
+    """``value`` in ``unit`` (the model's unit of ``what``, such as ``"parameter m"``):
+    :func:`backsim.units.to_unit`, its message prefixed with ``what``.
 
     Parameters
     ----------
@@ -105,54 +83,12 @@ def in_unit(value: Amount, unit: str, what: str) -> float:
         ``value`` is not a number or a quantity, is not finite, or has another dimension
         than ``unit`` (Hz and rad/s are told apart).
     """
-    shown = unit if unit not in ("", "1") else "1 (no dimension)"
-    if isinstance(value, bool):
-        raise QuantityError(f"{what}: {value!r} is not a number in {shown}")
-    if isinstance(value, (int, float)) or (
-        not isinstance(value, str) and not _is_quantity(value) and _is_number(value)
-    ):
-        number = float(value)
-        if not math.isfinite(number):
-            raise QuantityError(f"{what}: {value!r} is not a finite number")
-        return number
     try:
-        if isinstance(value, str):
-            number, given = parse_quantity(value)
-        elif _is_quantity(value):
-            number, given = float(value.magnitude), parse_unit(str(value.units))
-        else:
-            raise QuantityError(
-                f"{what}: {value!r} is neither a number in {shown} nor a quantity "
-                f"such as '1.5 {unit or '%'}'"
-            )
-        target = parse_unit(unit or "1")
-        if given.dimensionality != target.dimensionality:
-            raise QuantityError(
-                f"{what}: {_text(value)} has dimension {dimension(given)}, but its unit "
-                f"is {shown} ({dimension(target)})"
-            )
-        if _angular_mismatch(given, target):
-            raise QuantityError(
-                f"{what}: {_text(value)} is not in {shown}: Hz and rad/s differ by 2*pi"
-            )
-        return convert(number, given, target)
+        return to_unit(value, unit)
     except UnitError as err:
-        raise QuantityError(f"{what} [{shown}]: {err}") from None
+        raise QuantityError(f"{what}: {err}") from None
 
 
 def seconds(value: Amount, what: str) -> float:
     """``value`` in seconds (a time or a duration: ``"10 ms"`` is 0.01)."""
     return in_unit(value, "s", what)
-
-
-def _is_number(value: object) -> bool:
-    """A numpy scalar or another object that converts to float (not a string)."""
-    try:
-        float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        return False
-    return True
-
-
-def _text(value: object) -> str:
-    return repr(value) if isinstance(value, str) else f"{value}"

@@ -83,7 +83,9 @@ def compile_library(
         gen.add(f)
     source = gen.dump() + extra_source
     key = hashlib.sha256(
-        "\n".join([source, cc, " ".join(_FLAGS + extra_args), ca.__version__]).encode()
+        "\n".join(
+            [source, cc, " ".join(_FLAGS + extra_args), ca.__version__]  # type: ignore[attr-defined]
+        ).encode()
     ).hexdigest()[:24]
     library = cache_folder() / f"{name}_{key}.so"
     if not library.exists():

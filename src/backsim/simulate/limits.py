@@ -20,6 +20,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from backsim.formatting import with_unit
+
 if TYPE_CHECKING:
     from backsim.simulate.result import Result
 
@@ -59,9 +61,9 @@ class Bound:
     label: str = ""
 
     def describe(self) -> str:
-        """``"x_V <= 1 1"``, ``"p_A >= p_T"``: the bound in words for tables."""
+        """``"x_V <= 1"``, ``"p_A >= p_T"``, ``"x_p <= 0.8 m"``: the bound in words."""
         op = ">=" if self.side == "lower" else "<="
-        value = self.parameter if self.parameter else f"{self.limit:g} {self.unit}"
+        value = self.parameter if self.parameter else with_unit(f"{self.limit:g}", self.unit)
         return f"{self.variable} {op} {value}"
 
 
@@ -92,11 +94,11 @@ class Violation:
         """One line: the bound, the window, the extreme and the phases."""
         b = self.bound
         op = ">=" if b.side == "lower" else "<="
-        limit = _amount(b.limit, b.unit) + (f" ({b.parameter})" if b.parameter else "")
+        limit = with_unit(f"{b.limit:.6g}", b.unit) + (f" ({b.parameter})" if b.parameter else "")
         where = f" ({', '.join(self.phases)})" if self.phases else ""
         return (
             f"{b.variable} {op} {limit} violated from {self.t_start:.6g} to "
-            f"{self.t_end:.6g} s{where}: {_amount(self.extreme, b.unit)} at "
+            f"{self.t_end:.6g} s{where}: {with_unit(f'{self.extreme:.6g}', b.unit)} at "
             f"{self.t_extreme:.6g} s"
         )
 
@@ -117,11 +119,6 @@ class Violation:
             "label": b.label,
             "phases": list(self.phases),
         }
-
-
-def _amount(value: float, unit: str) -> str:
-    """``"200 bar"``; a dimensionless value without a unit."""
-    return f"{value:.6g} {unit}" if unit not in ("", "1") else f"{value:.6g}"
 
 
 @dataclass(frozen=True)

@@ -70,6 +70,7 @@ void IDAFree(void **);
 
 #define IDA_NORMAL 1
 #define IDA_ROOT_RETURN 2
+#define IDA_TOO_MUCH_WORK -1
 
 typedef struct {
   void *mem;
@@ -277,6 +278,9 @@ const char *bs_message(void *ptr) { return ((bs_handle *)ptr)->message; }
  *   2  a root of one of the first nmodes functions (a switch): t_out, y_out, yp_out;
  *   3  the root buffer is full (call again from *nreached after taking them);
  *   4  more than flood roots within one output interval (the solver is crawling);
+ *   5  max_steps steps without reaching the next target (IDA_TOO_MUCH_WORK): t_out,
+ *      y_out, yp_out; the session stays valid, so the caller checks its work guards
+ *      and calls again to go on from there;
  *  <0  IDA's error flag (t_out, y_out: where it stopped; bs_message says why).
  */
 int bs_advance(void *ptr, int ntargets, const double *targets, double tstop, int nmodes,
@@ -292,6 +296,10 @@ int bs_advance(void *ptr, int ntargets, const double *targets, double tstop, int
   IDASetStopTime(h->mem, tstop);
   while (k < ntargets) {
     flag = IDASolve(h->mem, targets[k], &tret, h->yy, h->yp, IDA_NORMAL);
+    if (flag == IDA_TOO_MUCH_WORK) {
+      flag = 5; /* resumable: the next IDASolve goes on from tret */
+      break;
+    }
     if (flag < 0) break;
     if (flag == IDA_ROOT_RETURN) {
       IDAGetRootInfo(h->mem, h->rootinfo);

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
+
+from backsim.compiler.errors import BuildError
 
 __all__ = ["SimulationOptions", "Limit", "MIN_STEPS"]
 
@@ -26,21 +30,30 @@ class SimulationOptions:
         The output grid: a step [s], or a number of equally spaced points. The grid only
         says where results are *recorded*: the integration, the events, the limit checks
         and the extremes do not depend on it.
+    output_times:
+        Times [s] that are output points too, whatever the grid: phase bounds, so that
+        the cumulated energies there are read exactly (:meth:`Result.summary`).
     rtol, atol:
         Relative and absolute tolerance of the integrator (``atol`` applies to the
-        variables scaled by their nominal values).
+        variables scaled by their nominal values); each between 0 and 1.
     max_step:
         Largest integrator step [s]. None: 1/:data:`MIN_STEPS` of the interval. Root
         finding sees a switch, a limit crossing or an extreme only if it does not begin
         and end inside one step; this bound makes anything lasting longer than a few
         hundredths of a percent of the run visible, whatever the output grid.
     max_num_steps:
-        Most integrator steps between two output points. A run whose inverse ceases to
-        exist grinds with tiny steps; this stops it after a fixed amount of work, the
-        same on every machine.
+        Integrator steps per call of IDA, a chunk: after that many steps without
+        reaching the next output point, the run checks its work limit (``max_work``),
+        the wall-clock guard and Ctrl-C, and goes on in the same integrator session, so
+        a coarse output grid needs no more of them. Only a chunk whose steps together
+        got less far than a small fraction of the largest step (``max_step``; the
+        fraction is ``backsim.simulate.run.CRAWL``) is a crawl, as where an
+        inverse ceases to exist and the integrator grinds with tiny steps: the run
+        restarts there, then crosses loosely, then stops; the same on every machine.
     max_work:
-        Most evaluations of the model's residual in one run (deterministic, like
-        ``max_num_steps``).
+        Most evaluations of the model's residual in one run: the deterministic limit of
+        a run's work, whatever its output grid. A run stopped by it says so; raise it
+        for a long run at a tight tolerance.
     max_events:
         Most mode switches in one run (a chattering switch ends the run).
     check_stability:
@@ -65,6 +78,7 @@ class SimulationOptions:
     t_start: float = 0.0
     output_step: float | None = None
     n_points: int = 501
+    output_times: tuple[float, ...] = ()
     rtol: float = 1e-8
     atol: float = 1e-10
     max_step: float | None = None
@@ -76,3 +90,34 @@ class SimulationOptions:
     jit: bool | None = None
     watch: tuple[str, ...] = ()
     limits: tuple[tuple[str, Limit, Limit], ...] = ()
+
+    def __post_init__(self) -> None:
+        """Raises :class:`BuildError` for a tolerance that is not a number between 0 and
+        1, a count that is not a positive whole number, or an output time outside the
+        interval."""
+        for name, value in (("rtol", self.rtol), ("atol", self.atol)):
+            if not (_is_real(value) and math.isfinite(value) and 0 < value < 1):
+                raise BuildError(f"{name} must be a number between 0 and 1, got {value!r}")
+        counts = (
+            ("n_points", self.n_points),
+            ("max_num_steps", self.max_num_steps),
+            ("max_work", self.max_work),
+            ("max_events", self.max_events),
+        )
+        for name, count in counts:
+            if not (isinstance(count, numbers.Integral) and not isinstance(count, bool)):
+                raise BuildError(f"{name} must be a whole number, got {count!r}")
+            if count < 1:
+                raise BuildError(f"{name} must be at least 1, got {count}")
+        eps = 1e-12 * max(1.0, abs(self.t_end))
+        for t in self.output_times:
+            if not self.t_start - eps <= t <= self.t_end + eps:
+                raise BuildError(
+                    f"output_times: {t:g} s is outside the simulated interval "
+                    f"[{self.t_start:g}, {self.t_end:g}] s"
+                )
+
+
+def _is_real(value: object) -> bool:
+    """A real number (not a bool, not a string that looks like one)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)

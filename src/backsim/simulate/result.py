@@ -6,15 +6,17 @@ from __future__ import annotations
 import functools
 import html
 import re
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from backsim.library.energy import EnergyFlows
+from backsim.errors import did_you_mean
+from backsim.model.energy import EnergyFlows
 from backsim.simulate.energy import EnergyFlowError, EnergySummary, energy_summary
-from backsim.simulate.inputs import Amount, UnknownNameError, did_you_mean, seconds
+from backsim.simulate.errors import ResultError
+from backsim.simulate.inputs import Amount, UnknownNameError, seconds
 from backsim.simulate.limits import Bound, Violation, violations
 
 __all__ = ["Result", "Extreme", "per_second_power"]
@@ -40,13 +42,32 @@ def per_second_power(unit: str, k: int) -> str:
 
 @dataclass(frozen=True)
 class Extreme:
-    """Largest and smallest value of a variable over a run [its unit], with times [s]."""
+    """Largest and smallest value of a variable over a run [its unit], with times [s].
+
+    ``located``: True for a watched variable (the states, the freed inputs, a variable
+    with a limit, one given to ``build(watch=...)``), whose extremes the integrator
+    located between output points; False for any other, whose extremes are taken at
+    output points only (they may miss a peak between them): add it to ``watch=`` to
+    locate it.
+    """
 
     variable: str
     max: float
     t_max: float
     min: float
     t_min: float
+    located: bool = True
+
+    def __repr__(self) -> str:
+        how = (
+            "located between output points"
+            if self.located
+            else "at output points only: add it to watch= to locate it"
+        )
+        return (
+            f"Extreme({self.variable}: max {self.max:.6g} at t = {self.t_max:.6g} s, "
+            f"min {self.min:.6g} at t = {self.t_min:.6g} s; {how})"
+        )
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -157,13 +178,15 @@ class Result(Mapping[str, np.ndarray]):
         return t[order], v[order]
 
     def extreme(self, name: str) -> Extreme:
-        """Largest and smallest value of ``name`` over the run, located between output
-        points for the watched variables (:attr:`critical`)."""
+        """Largest and smallest value of ``name`` over the run: located between output
+        points for the watched variables (:attr:`critical`), at output points only for
+        the others (``Extreme.located`` says which; ``build(watch=...)`` adds one)."""
         t, y = self.dense(name)
         if not len(y):
-            raise ValueError(f"no values of {name!r} in the result")
+            raise ResultError(f"no values of {name!r} in the result")
         i, j = int(np.argmax(y)), int(np.argmin(y))
-        return Extreme(name, float(y[i]), float(t[i]), float(y[j]), float(t[j]))
+        located = name in self.critical
+        return Extreme(name, float(y[i]), float(t[i]), float(y[j]), float(t[j]), located)
 
     def at(self, name: str, t: float) -> float:
         """Value of ``name`` at time ``t``, linearly interpolated."""
@@ -194,7 +217,7 @@ class Result(Mapping[str, np.ndarray]):
         """
         if not phases:
             return self._violations
-        return violations(self, self.bounds, _windows(phases))
+        return violations(self, self.bounds, self._windows(phases))
 
     @functools.cached_property
     def _violations(self) -> tuple[Violation, ...]:
@@ -215,11 +238,13 @@ class Result(Mapping[str, np.ndarray]):
         ----------
         phases:
             Named windows ``{name: (start, end)}``, times in s or quantities
-            (``("1.2 s", "1600 ms")``).
+            (``("1.2 s", "1600 ms")``), start < end, within the run. A bound that is an
+            output point is read exactly (give the bounds to ``build(output_times=...)``);
+            one that is not is interpolated, and ``notes`` says so.
         energy_in, energy_out, losses:
             Cumulated energy variables [J]: the energy drawn, the energy delivered and
             the losses by kind (kind -> variable). Each one left out is the one the model
-            declares (:class:`~backsim.library.energy.EnergyFlows` in a component's
+            declares (:class:`~backsim.model.energy.EnergyFlows` in a component's
             ``energy_flows``, such as the servo drives of :mod:`backsim.library`).
 
         Returns
@@ -232,6 +257,9 @@ class Result(Mapping[str, np.ndarray]):
         ------
         EnergyFlowError
             No energy drawn is given or declared, or a name is not an energy of the run.
+        ResultError
+            ``phases`` is not a mapping of ``(start, end)`` pairs, or a phase is empty or
+            outside the run (the message names it).
         """
         declared = self.energy_flows
         if energy_in is None and declared is None:
@@ -239,15 +267,47 @@ class Result(Mapping[str, np.ndarray]):
                 "summary: the model declares no energy flows, so say which variables are "
                 "the energies: summary(energy_in=..., energy_out=..., losses={kind: ...}); "
                 "or declare them on the model's component (energy_flows = "
-                "EnergyFlows(...), backsim.library.energy)"
+                "EnergyFlows(...), backsim.model.energy)"
             )
         flows = EnergyFlows(
             energy_in or (declared.energy_in if declared else ""),
             energy_out if energy_out is not None else (declared.energy_out if declared else None),
             losses if losses is not None else (declared.losses if declared else {}),
         )
-        windows = _windows(phases or {})
+        windows = self._windows(phases or {})
         return energy_summary(self, flows, windows, self.violations(windows))
+
+    def _windows(self, phases: object) -> dict[str, tuple[float, float]]:
+        """``phases`` with their start and end in seconds, checked as a case file's
+        ``[phases]`` are: each ``(start, end)`` with start < end, within the run's
+        interval; raises :class:`ResultError` naming the phase."""
+        if not isinstance(phases, Mapping):
+            raise ResultError(
+                f"phases must be a mapping {{name: (start, end)}}, such as "
+                f'{{"working": (0, "1.2 s")}}; got {phases!r}'
+            )
+        t = self.time
+        a, b = (float(t[0]), float(t[-1])) if len(t) else (0.0, 0.0)
+        interval = f"[{a:g}, {b:g}] s"
+        eps = 1e-12 * max(1.0, abs(b))
+        windows = {}
+        for name, window in phases.items():
+            if isinstance(window, (str, bytes)) or not isinstance(window, Sequence):
+                window = (window,)
+            if len(window) != 2:
+                raise ResultError(f"phase {name!r}: give (start, end), got {window!r}")
+            start = seconds(window[0], f"phase {name!r}: start")
+            end = seconds(window[1], f"phase {name!r}: end")
+            if start < a - eps:
+                raise ResultError(f"phase {name!r}: start {start:g} s is before the run {interval}")
+            if end > b + eps:
+                raise ResultError(f"phase {name!r}: end {end:g} s is after the run {interval}")
+            if not end > start:
+                raise ResultError(
+                    f"phase {name!r}: end {end:g} s is not after the start ({start:g} s)"
+                )
+            windows[str(name)] = (start, end)
+        return windows
 
     # -- looking at it --------------------------------------------------------------------
     def plot(self, *names: str, title: str | None = None) -> Any:
@@ -297,11 +357,3 @@ class Result(Mapping[str, np.ndarray]):
 def _count(n: int, noun: str) -> str:
     """``"1 point"``, ``"3 points"``."""
     return f"{n} {noun}{'' if n == 1 else 's'}"
-
-
-def _windows(phases: Mapping[str, tuple[Amount, Amount]]) -> dict[str, tuple[float, float]]:
-    """Phases with their start and end in seconds."""
-    return {
-        name: (seconds(start, f"phase {name!r}: start"), seconds(end, f"phase {name!r}: end"))
-        for name, (start, end) in phases.items()
-    }

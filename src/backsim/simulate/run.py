@@ -40,8 +40,16 @@ from backsim.simulate.diagnostics import (
     zero_dynamics,
 )
 from backsim.simulate.errors import InitializationError, NotInvertibleError, SimulationError
-from backsim.simulate.functions import TINY
+from backsim.simulate.events import CHATTER, EventLog, decode_stop, modes_after_jump
+from backsim.simulate.guards import integrator_failure, time_limit_passed, work_exceeded
 from backsim.simulate.initialize import check_invertible, consistent_start, initial_point
+from backsim.simulate.states import (
+    model_outputs,
+    selection_point,
+    solver_vector,
+    state_watch_negative,
+    unscaled,
+)
 
 if TYPE_CHECKING:
     from backsim.simulate.simulator import Simulator
@@ -52,10 +60,11 @@ __all__ = ["Run"]
 ZERO_DYNAMICS_EVERY = 200
 #: Output points integrated per call of the integrator otherwise.
 TARGETS_PER_CALL = 200
-#: Events at (nearly) the same time in a row that mean a switch chatters.
-CHATTER = 25
 #: Roots located within one output interval that mean the integrator is crawling.
 ROOT_FLOOD = 500
+#: max_num_steps steps that got less far than this fraction of the largest step mean
+#: the integrator is crawling (independent of the output grid).
+CRAWL = 1e-4
 
 
 class Run:
@@ -82,11 +91,13 @@ class Run:
         self.times: list[np.ndarray] = []
         self.critical_t: list[float] = []
         self.critical_v: list[np.ndarray] = []
-        self.events: list[tuple[float, str]] = []
+        self.event_log = EventLog(sim.options.max_events)
         self.warnings: list[str] = []
         self.messages: list[str] = []
         self.restarts = 0
         self.roots = 0
+        #: Calls of the integrator that used up max_num_steps and went on.
+        self.resumed = 0
         #: Dynamic state selection: {"time", "states", "previous"} per switch.
         self.state_switches: list[dict[str, object]] = []
         self.last_values: np.ndarray | None = None
@@ -98,6 +109,11 @@ class Run:
         self._last_row_t: float | None = None
         self._loose_stretches: list[list] = []  # [start, end, diagnosis] [s]
         self._deadline: float | None = None
+
+    @property
+    def events(self) -> list[tuple[float, str]]:
+        """The events so far: (t [s], text of the mode that flipped)."""
+        return self.event_log.events
 
     # -- helpers ------------------------------------------------------------------------
     def p_all(self, modes: np.ndarray | None = None) -> np.ndarray:
@@ -152,12 +168,7 @@ class Run:
         )
         check_invertible(c, w, self.p_all(), t0, sim.signal_x0)
         self.jacobian_rows0 = row_sizes(c, w, self.p_all(), t0, sim.signal_x0)
-        x = np.concatenate([w[list(c.init_state_pos)], sim.signal_x0])
-        if x.size == 0:
-            x = np.zeros(1)
-        x = x / c.x_scale
-        z = w[list(c.init_tear_pos)] / c.z_scale if c.z_scale.size else np.zeros(0)
-        y = np.concatenate([x, z])
+        y = solver_vector(c, w, sim.signal_x0)
         self.health0 = health(c, self.point(t0, y))
         if sim.info.get("backward") and sim.options.check_stability:
             zero_dynamics(c, self.point(t0, y), sim.info, initial=True)
@@ -170,7 +181,6 @@ class Run:
         """Integrate segment ``k`` from ``a`` to ``b`` [s] starting at ``y``."""
         sim = self.sim
         targets = sim.grid.segments[k]
-        n_modes = len(self.modes)
         # A bounded number of output points per call: the work limits, the wall-clock
         # guard and Ctrl-C are checked between calls.
         chunk = ZERO_DYNAMICS_EVERY if self._watch_zero_dynamics() else TARGETS_PER_CALL
@@ -192,8 +202,7 @@ class Run:
                 i += 1
                 continue
             layout = sim.functions.layout  # (changes with the state set)
-            n_stop = layout.stops
-            out = sim.solver.advance(targets[i : i + chunk], b, n_stop, ROOT_FLOOD)
+            out = sim.solver.advance(targets[i : i + chunk], b, layout.stops, ROOT_FLOOD)
             n_reached = out.reached.shape[1]
             for j in range(n_reached):
                 self._pending.append((float(targets[i + j]), out.reached[:, j].copy()))
@@ -211,38 +220,45 @@ class Run:
                 if out.status == "done" and chunk < len(targets) and i < len(targets):
                     self._check_zero_dynamics(t_last, y)
                 continue
+            if out.status == "steps" and out.t - t_last >= CRAWL * sim.solver.options["max_step"]:
+                # max_num_steps steps short of the next output point, but they got on: a
+                # long output interval. The same session goes on from there (after the
+                # work guards at the top of the loop), so the step budget does not
+                # depend on the output grid.
+                t_last, y = out.t, out.y
+                self.resumed += 1
+                continue
             if out.status == "switch":
-                info = out.roots_info[-1]
-                crossed = info[:n_modes]
-                new = np.where(crossed > 0, 1.0, np.where(crossed < 0, 0.0, self.modes))
-                if not np.array_equal(new, self.modes):
+                stop = decode_stop(out.roots_info[-1], self.modes, layout)
+                if stop.switch:
                     values = self._values_at(out.t, out.y)
                     self._pending.append((out.t, out.y.copy()))
-                    self._switch(out.t, new, values)  # records the left limit first
+                    self._switch(out.t, stop.modes, values)  # records the left limit first
                     y = self._restart_values(out.t, out.y)
                     # Other switches the jump moved across zero flip too (a cascade); the
                     # one that crossed keeps the side its crossing gave it.
-                    y = self._settle(out.t, y, keep=crossed != 0)
+                    y = self._settle(out.t, y, keep=stop.crossed != 0)
                     self._record_now(out.t, y)  # the right limit, with the new modes
                     self._begin(out.t, y)
                     if self._watch_negative(out.t, y):  # a state watch crossed as well
                         y = self._reselect(out.t, y, preferences=False)
                     t_last = out.t
                     continue
-                if np.any(info[n_modes + layout.singular : n_stop] != 0):
+                if stop.reselect:
                     y = self._reselect(out.t, out.y)
                     t_last = out.t
                     continue
-                if np.any(info[n_modes : n_modes + layout.singular] != 0):
+                if stop.singular:
                     # Stops if the inverse ceases to exist; else the loop is singular
                     # through the state choice: choose again by conditioning.
                     self._singular_loop(out.t, out.y)
                     y = self._reselect(out.t, out.y, preferences=False)
                     t_last = out.t
                 continue
-            # failed or crawling: a hard point. Restart from the last good point with a
-            # new BDF history; if that does not get past it, cross it with looser
-            # tolerances up to the next output point.
+            # failed or crawling (roots at every step, or max_num_steps steps that
+            # together got less far than one largest step): a hard point. Restart from
+            # the last good point with a new BDF history; if that does not get past it,
+            # cross it with looser tolerances up to the next output point.
             trouble += 1
             target = float(targets[i])
             if trouble == 1:
@@ -258,14 +274,22 @@ class Run:
                     self._begin(t_last, y)
                     continue
             self._flush()
-            reason = (
-                out.message
-                if out.status == "failed"
-                else (f"it is crawling (more than {ROOT_FLOOD} roots within one output interval)")
-            )
+            reason = self._trouble_reason(out.status, out.message)
             self._fail(t_last, target, reason, out.t, out.y)
         self._flush()  # these points belong to this segment's t_seg and modes
         return y
+
+    def _trouble_reason(self, status: str, message: str) -> str:
+        """Why the integrator could not get past a hard point, in words."""
+        if status == "failed":
+            return message
+        if status == "steps":
+            o = self.sim.solver.options
+            return (
+                f"it is crawling ({o['max_num_steps']:,} steps (max_num_steps) got it less "
+                f"far than {CRAWL:g} of its largest step, {o['max_step']:.3g} s)"
+            )
+        return f"it is crawling (more than {ROOT_FLOOD} roots within one output interval)"
 
     def _cross_loosely(self, t: float, y: np.ndarray, target: float, b: float) -> np.ndarray | None:
         """Integrate from ``t`` to the output point ``target`` with looser tolerances
@@ -312,28 +336,11 @@ class Run:
     def _switch(self, t: float, new: np.ndarray, values: np.ndarray) -> None:
         """Record the event at ``t`` (and the points before it) and flip the modes."""
         flat = self.c.sorted.model.flat
-        for k in np.flatnonzero(new != self.modes):
-            self.events.append((t, flat.modes[k].text))
-        opts = self.sim.options
-        if len(self.events) > opts.max_events:
-            self._flush()
-            raise SimulationError(
-                f"more than {opts.max_events} events by t = {t:.6g} s: the switches "
-                f"chatter ({self.events[-1][1]}); smooth the function or check the model. "
-                f"Results up to t = {t:.6g} s are kept.",
-                time=t,
-            )
-        recent = [e for e, _ in self.events[-CHATTER:]]
-        if len(recent) == CHATTER and recent[-1] - recent[0] <= 1e-9 * max(1.0, abs(t)):
-            self._flush()
-            raise SimulationError(
-                f"the switch {self.events[-1][1]} chatters at t = {t:.6g} s: it flips "
-                f"{CHATTER} times within 1e-9 s (each side of it makes the other valid). "
-                "Smooth the function (a smooth maximum or a regularized root) or check "
-                f"the model. Results up to t = {t:.6g} s are kept.",
-                time=t,
-            )
-        self._flush()
+        flipped = [flat.modes[k].text for k in np.flatnonzero(new != self.modes)]
+        chatter = self.event_log.add(t, flipped)
+        self._flush()  # the points before the event, with the old modes
+        if chatter is not None:
+            raise chatter
         self.last_values = values
         self.modes = new
 
@@ -349,13 +356,9 @@ class Run:
             return y
         c = self.c
         for _ in range(CHATTER):
-            x, z = self.split(y)
-            g = np.asarray(
-                c.switching(t, x * c.x_scale, z * c.z_scale, self.p_all()), dtype=float
-            ).ravel()
-            new = np.where(g + TINY >= 0, 1.0, 0.0)
-            if keep is not None:
-                new = np.where(keep, self.modes, new)
+            xu, zu = unscaled(c, y, self.sim.functions.nx)
+            g = np.asarray(c.switching(t, xu, zu, self.p_all()), dtype=float).ravel()
+            new = modes_after_jump(g, self.modes, keep)
             if np.array_equal(new, self.modes):
                 return y
             self._switch(t, new, self._values_at(t, y))
@@ -461,48 +464,25 @@ class Run:
         work = sum(solver.work for solver in self.sim.solvers())
         if work > opts.max_work:
             self._flush()
-            raise SimulationError(
-                f"the run was stopped at t = {t:.6g} s after {work:,} evaluations of the "
-                f"model (max_work = {opts.max_work:,}): the solver is crawling. Results up "
-                f"to t = {t:.6g} s are kept.",
-                time=t,
-            )
+            raise work_exceeded(t, work, opts.max_work)
         if self._deadline is not None and _time.perf_counter() > self._deadline:
             self._flush()
-            raise SimulationError(
-                f"the run took longer than its time limit of {opts.max_wall_s:g} s of "
-                f"wall-clock time (max_wall_s; --time-limit of sweep and optimize) and was "
-                f"stopped at t = {t:.6g} s: a last-resort guard whose outcome depends on the "
-                "machine's load; the step and work limits (max_num_steps, max_work) stop "
-                f"hopeless runs the same way everywhere. Results up to t = {t:.6g} s are kept.",
-                time=t,
-            )
+            raise time_limit_passed(t, opts.max_wall_s or 0.0)
 
     def _watch_negative(self, t: float, y: np.ndarray) -> bool:
         """Whether an alternative state set is already far better at ``(t, y)``: its
         watch would never change sign, so the choice is made again now."""
-        c = self.c
-        if not c.state_watch_labels:
-            return False
         x, z = self.split(y)
-        with np.errstate(all="ignore"):
-            g = np.asarray(c.state_watch(t, x, z, self.p_all()), dtype=float).ravel()
-        return bool(np.any(g < 0))
+        return state_watch_negative(self.c, t, x, z, self.p_all())
 
     def _reselect(self, t: float, y: np.ndarray, preferences: bool = True) -> np.ndarray:
         """Dynamic state selection at ``t``: choose the dummy derivatives again at the
         present values, carry the point over to the new state set and restart there.
         Returns the new solver vector (the old one if the choice stays)."""
         sim, c = self.sim, self.c
-        x, z = self.split(y)
-        xu, zu = x * c.x_scale, z * c.z_scale
-        with np.errstate(all="ignore"):
-            out = np.asarray(c.outputs(t, xu, zu, self.p_all())).ravel()
-        flat = c.sorted.model.flat
-        point = dict(zip(c.output_names, out.tolist()))
-        point.update({s.name(): v for s, v in zip(flat.parameter_symbols, self.p.tolist())})
-        point.update({m.symbol.name(): v for m, v in zip(flat.modes, self.modes.tolist())})
-        point[flat.time.name()] = t
+        xu, zu = unscaled(c, y, sim.functions.nx)
+        out = model_outputs(c, t, xu, zu, self.p_all())
+        point = selection_point(c, t, out, self.p, self.modes)
         self._flush()  # rows so far belong to the old state set (no row at the switch)
         try:
             new = sim.switch_states(point, preferences)
@@ -517,12 +497,8 @@ class Run:
             return y
         sim.check_parameter_divisors(self.p)
         self.c = new
-        w = out[new.init_from_outputs]
-        x_new = np.concatenate([w[list(new.init_state_pos)], xu[c.n_model_states :]])
-        if x_new.size == 0:
-            x_new = np.zeros(1)
-        z_new = w[list(new.init_tear_pos)]
-        y_new = np.concatenate([x_new / new.x_scale, z_new / new.z_scale])
+        # The point carries over: the new set's states and tearing variables are outputs.
+        y_new = solver_vector(new, out[new.init_from_outputs], xu[c.n_model_states :])
         self.state_switches.append(
             {"time": t, "states": new.state_names, "previous": c.state_names}
         )
@@ -551,13 +527,11 @@ class Run:
     def _lost_influence(self, t: float, y: np.ndarray, exact: bool = False) -> str:
         """The freed input that lost its influence at ``(t, y)``, in words ("" if none)."""
         c = self.c
-        x, z = self.split(y)
-        xu, zu = x * c.x_scale, z * c.z_scale
-        with np.errstate(all="ignore"):
-            try:
-                out = np.asarray(c.outputs(t, xu, zu, self.p_all())).ravel()
-            except RuntimeError:
-                return ""
+        xu, zu = unscaled(c, y, self.sim.functions.nx)
+        try:
+            out = model_outputs(c, t, xu, zu, self.p_all())
+        except RuntimeError:
+            return ""
         w = out[c.init_from_outputs]
         xs = xu[c.n_model_states :]
         tol = 1e-4 if exact else RUN_RANK_TOL  # at a located root the matrix is singular
@@ -566,6 +540,8 @@ class Run:
     def _fail(
         self, t_last: float, t_target: float, reason: str, t_fail: float, y_fail: np.ndarray
     ) -> None:
+        """Raise the error of an integrator that failed after ``t_last`` [s] (short of the
+        output point ``t_target``), having reached ``t_fail``, with what is known there."""
         point = self.point(t_fail, y_fail)
         lost = self._lost_influence(t_fail, y_fail)
         if lost:
@@ -576,25 +552,6 @@ class Run:
         if self.last_values is not None:
             params = dict(zip(self.c.parameter_names, self.p.tolist()))
             broken = limits_broken(self.c, self.last_values, params)
-        c = self.c
-        x, z = self.split(y_fail)
-        named = list(zip(c.state_names, (x[: c.n_model_states] * c.x_scale[: c.n_model_states])))
-        named += list(zip(c.tear_names, z * c.z_scale))
-        values = ", ".join(f"{n} = {v:.6g}" for n, v in named[:10] if np.isfinite(v))
-        if values:
-            values = f" Values there: {values}{', ...' if len(named) > 10 else ''}."
-        hint = ""
-        if not where and not broken:
-            hint = (
-                " Try a looser tolerance (rtol/atol), better start values, or a filter of "
-                "lower cut-off frequency on the prescribed signals."
-            )
-        # Where no inverse exists the failure is a property of the duty cycle, at the
-        # point the integrator reached (not at the last output point).
-        error = NotInvertibleError if lost else SimulationError
-        raise error(
-            f"the integrator failed between t = {t_last:.6g} s and {t_target:.6g} s "
-            f"(reached t = {t_fail:.6g} s): {reason.rstrip('. ')}.{where}{broken}{values}{hint} "
-            f"Results up to t = {t_last:.6g} s are kept.",
-            time=t_fail if lost else t_last,
+        raise integrator_failure(
+            self.c, (t_last, t_target), reason, t_fail, self.split(y_fail), where, broken, lost
         )

@@ -2,11 +2,14 @@
 and run with many parameter sets, forward or backward alike.
 
 Building prepares everything a run needs and no run repeats it: the output grid and
-the segments between source breakpoints (:mod:`backsim.simulate.grid`), the residual,
-Jacobian and root functions, compiled to machine code when a C compiler is there
-(:mod:`backsim.simulate.functions`, :mod:`backsim.simulate.jit`), and the IDA
-integrator (:mod:`backsim.simulate.solver`). :meth:`Simulator.run` then integrates
-(:mod:`backsim.simulate.run`) and returns a :class:`~backsim.simulate.result.Result`.
+the segments between source breakpoints (:mod:`backsim.simulate.grid`), the watched
+variables and limits (:mod:`backsim.simulate.watch`), the residual, Jacobian and root
+functions, compiled to machine code when a C compiler is there
+(:mod:`backsim.simulate.functions`, :mod:`backsim.simulate.jit`), the proofs the
+parameter checks use (:mod:`backsim.simulate.parameters`) and the IDA integrator
+(:mod:`backsim.simulate.solver`), one per state set used. :meth:`Simulator.run` then
+integrates (:mod:`backsim.simulate.run`) and returns a
+:class:`~backsim.simulate.result.Result` (:mod:`backsim.simulate.assemble`).
 """
 
 from __future__ import annotations
@@ -14,28 +17,30 @@ from __future__ import annotations
 import time as _time
 import warnings
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from backsim.compiler import Compilation, reselect_states
-from backsim.compiler.blt import PivotProofs, failed_proofs, pivot_proofs
 from backsim.compiler.codegen import CompiledModel
-from backsim.compiler.errors import BuildError, internal_error_text, raised_outside
+from backsim.compiler.errors import internal_error_text, raised_outside
 from backsim.errors import BacksimWarning
 from backsim.interrupts import Interrupted
-from backsim.library.energy import EnergyFlows
-from backsim.resources import available_memory, format_bytes
+from backsim.model.energy import EnergyFlows
 from backsim.simulate import native
-from backsim.simulate.errors import ParameterDomainError, SimulationError
-from backsim.simulate.functions import ModelFunctions, RootLayout
-from backsim.simulate.grid import OutputGrid, output_grid
-from backsim.simulate.inputs import Amount, UnknownNameError, in_unit, unknown_name
+from backsim.simulate.assemble import assemble_result
+from backsim.simulate.errors import SimulationError
+from backsim.simulate.functions import ModelFunctions
+from backsim.simulate.grid import check_result_memory, output_grid
+from backsim.simulate.inputs import Amount, QuantityError
 from backsim.simulate.jit import JitError, jit_default
-from backsim.simulate.limits import Aliases, Bound, DeclaredLimit, resolve_limits
-from backsim.simulate.options import MIN_STEPS, Limit, SimulationOptions
+from backsim.simulate.limits import Bound
+from backsim.simulate.options import MIN_STEPS, SimulationOptions
+from backsim.simulate.parameters import ParameterChecks, parameter_vector, start_vector
 from backsim.simulate.result import Result
 from backsim.simulate.run import Run
 from backsim.simulate.solver import Integrator, NativeIda, PythonIda
+from backsim.simulate.watch import Watch, name_index, resolved_bounds
 
 __all__ = ["Simulator", "SimulationOptions", "JitNote"]
 
@@ -43,10 +48,10 @@ __all__ = ["Simulator", "SimulationOptions", "JitNote"]
 class _Machine:
     """One state set's compiled model, model functions and integrators."""
 
-    def __init__(self, compiled: CompiledModel, functions: ModelFunctions, library) -> None:  # type: ignore[no-untyped-def]
+    def __init__(self, compiled: CompiledModel, functions: ModelFunctions, library: Any) -> None:
         self.compiled = compiled
         self.functions = functions
-        self.library = library
+        self.library = library  # the loaded C library, None when interpreted
         self.solver: Integrator
         self.loose: Integrator | None = None
 
@@ -66,9 +71,28 @@ class Simulator:
         Interval, grid, tolerances, limits (:class:`SimulationOptions`).
     build_s:
         Seconds already spent compiling (added to :attr:`build_s`).
+    model_name:
+        The name of the model's system component, for results.
+    energy_flows:
+        The energies the model declares as drawn, delivered and lost
+        (:func:`backsim.model.energy.declared_flows`), for results.
+
+    Raises
+    ------
+    BuildError
+        A watched or limited variable the model does not have, a grid too fine for
+        the memory left.
     """
 
-    def __init__(self, compilation: Compilation, options: SimulationOptions, build_s: float = 0.0):
+    def __init__(
+        self,
+        compilation: Compilation,
+        options: SimulationOptions,
+        build_s: float = 0.0,
+        *,
+        model_name: str = "",
+        energy_flows: EnergyFlows | None = None,
+    ) -> None:
         tic = _time.perf_counter()
         compiled = compilation.compiled
         #: What the compiler passes found (``compilation.report()``: states, loops, ...).
@@ -76,37 +100,38 @@ class Simulator:
         self.compiled = compiled
         self.options = options
         self.info = compilation.info()
-        for name, value in (("rtol", options.rtol), ("atol", options.atol)):
-            if not (np.isfinite(value) and 0 < value < 1):
-                raise BuildError(f"{name} must be a number between 0 and 1, got {value}")
         self.grid = output_grid(
             options.t_start,
             options.t_end,
             compiled.breakpoints,
             options.output_step,
             options.n_points,
+            options.output_times,
         )
-        self._names = self._name_index()
-        _check_result_memory(self.grid, len(self._names))
-        watched = self._watched_names()
-        self.watched = tuple(watched)
-        self.watched_index = np.array([self._names[n][0] for n in watched], dtype=int)
-        self.watched_sign = np.array([self._names[n][1] for n in watched], dtype=float)
-        self.bounds = self._bounds()
+        # Too large a result is refused before anything else is prepared.
+        check_result_memory(
+            self.grid, len(name_index(compiled.output_names, self.info.get("aliases", ())))
+        )
+        #: The watched variables and limits (:class:`~backsim.simulate.watch.Watch`).
+        self.watch = Watch.of(compiled, self.info, options)
+        self.watched = self.watch.watched
+        self.watched_index = self.watch.watched_index
+        self.watched_sign = self.watch.watched_sign
+        self.bounds = self.watch.bounds
         #: Names that stand for the same quantity (limits are reported on the preferred).
-        self.aliases = Aliases.of_flat(compiled.sorted.model.flat)
-        #: The name of the model's system component, for results (set by ``build``).
-        self.model_name = ""
-        #: The energies the model declares as drawn, delivered and lost (set by ``build``).
-        self.energy_flows: EnergyFlows | None = None
+        self.aliases = self.watch.aliases
+        #: The name of the model's system component, for results.
+        self.model_name = model_name
+        #: The energies the model declares as drawn, delivered and lost.
+        self.energy_flows = energy_flows
         #: Why compiled code is not used, if it was asked for ("" otherwise).
         self.jit_note = ""
         self._jit = jit_default() if options.jit is None else bool(options.jit)
-        self._proofs: dict[int, PivotProofs] = {}
-        self._library = None
+        self._checks = ParameterChecks(compilation, options.t_start)
+        self._library: Any = None
         self.functions: ModelFunctions
         self.solver: Integrator
-        self._variants: dict[frozenset, _Machine] = {}
+        self._variants: dict[frozenset[tuple[int, int]], _Machine] = {}
         self._default = self._machine(compiled, warn=True)
         self._use(self._default)
         flat = compiled.sorted.model.flat
@@ -118,24 +143,13 @@ class Simulator:
         self.build_s = build_s + (_time.perf_counter() - tic)
 
     # -- machines: a compiled model with its functions and integrators ----------------
-    def _layout(self, compiled: CompiledModel) -> RootLayout:
-        return RootLayout(
-            modes=len(compiled.sorted.model.flat.modes),
-            bounds=tuple(
-                (*self._names[v], 1.0 if side == "lower" else -1.0) for v, side, _ in self.bounds
-            ),
-            extremes=tuple(zip(self.watched_index.tolist(), self.watched_sign.tolist())),
-            singular=len(compiled.singular_watch_labels),
-            selection=len(compiled.state_watch_labels),
-        )
-
     def _machine(self, compiled: CompiledModel, warn: bool = False) -> _Machine:
         """Functions and integrator of ``compiled`` (compiled to C if asked and possible),
         cached by its dummy derivatives (one per state set used)."""
         key = frozenset(compiled.sorted.model.dummies)
         if key in self._variants:
             return self._variants[key]
-        layout = self._layout(compiled)
+        layout = self.watch.layout(compiled)
         functions = ModelFunctions(compiled, layout)
         library = None
         if self._jit:
@@ -149,7 +163,7 @@ class Simulator:
                 if warn and self.options.jit:
                     warnings.warn(self.jit_note, JitNote, stacklevel=3)
         o = self.options
-        self._proofs[id(compiled)] = pivot_proofs(compiled.sorted)  # no symbolic work per run
+        self._checks.prepare(compiled)  # no symbolic work per run
         machine = _Machine(compiled, functions, library)
         machine.solver = self._integrator(machine, o.rtol, o.atol, o.max_num_steps)
         self._variants[key] = machine
@@ -175,75 +189,6 @@ class Simulator:
         key = frozenset(compiled.sorted.model.dummies)
         self._use(self._variants.get(key) or self._machine(compiled))
         return self.compiled
-
-    # -- names ----------------------------------------------------------------------
-    def _name_index(self) -> dict[str, tuple[int, float]]:
-        """Every result name -> (output index, sign): outputs and eliminated aliases."""
-        names = {n: (i, 1.0) for i, n in enumerate(self.compiled.output_names)}
-        for alias, target, sign in self.info.get("aliases", ()):
-            if target in names and alias not in names:
-                i, s = names[target]
-                names[alias] = (i, s * sign)
-        return names
-
-    def _watched_names(self) -> list[str]:
-        """States, freed inputs, variables with limits and ``options.watch``, once each
-        (the first name of each output)."""
-        c = self.compiled
-        flat = c.sorted.model.flat
-        wanted = list(c.state_names) + list(self.info.get("freed_inputs", ()))
-        for info in (*flat.variables, *(a.info for a in flat.aliases)):
-            if info.min is not None or info.max is not None:
-                wanted.append(info.name)
-        wanted += [v for v, _, _ in self.options.limits]
-        for name in self.options.watch:
-            if name not in self._names:
-                raise BuildError(self._unknown(name, "watch"))
-            wanted.append(name)
-        seen: set[int] = set()
-        out = []
-        for name in wanted:
-            if name not in self._names:
-                continue
-            i = self._names[name][0]
-            if i not in seen:
-                seen.add(i)
-                out.append(name)
-        return out
-
-    def _bounds(self) -> tuple[tuple[str, str, Limit], ...]:
-        """Every watched limit as (variable, side, number or parameter name)."""
-        flat = self.compiled.sorted.model.flat
-        found: list[tuple[str, str, Limit]] = []
-        for info in (*flat.variables, *(a.info for a in flat.aliases)):
-            if info.name in self._names:
-                found += [(info.name, "lower", info.min), (info.name, "upper", info.max)]
-        params = set(self.compiled.parameter_names)
-        for name, lower, upper in self.options.limits:
-            if name not in self._names:
-                raise BuildError(self._unknown(name, "limits"))
-            for side, raw in (("lower", lower), ("upper", upper)):
-                if isinstance(raw, str) and raw not in params:
-                    raise BuildError(
-                        f"limits: the {side} limit of {name} names {raw!r}, which is not a "
-                        f"parameter; the parameters are {', '.join(sorted(params))}"
-                    )
-                found.append((name, side, raw))
-        out: dict[tuple[int, float, str, object], tuple[str, str, Limit]] = {}
-        for name, side, raw in found:
-            if raw is None:
-                continue
-            i, sign = self._names[name]
-            out.setdefault((i, sign, side, raw), (name, side, raw))
-        return tuple(out.values())
-
-    def _unknown(self, name: str, key: str) -> str:
-        import difflib
-
-        close = difflib.get_close_matches(name, list(self._names), n=3)
-        return f"{key}: no variable {name!r} in the model" + (
-            f"; did you mean {', '.join(close)}?" if close else ""
-        )
 
     @property
     def compiled_code(self) -> bool:
@@ -311,35 +256,30 @@ class Simulator:
         UnknownNameError
             A parameter or state the model does not have (a KeyError).
         QuantityError
-            A value that is not a finite number or has the wrong dimension.
+            A value that is not a finite number or has the wrong dimension, or
+            ``parameters`` or ``start`` that is not a mapping.
+        StartValueError
+            A start value for a state that starts at steady state (a ValueError).
+        ParameterDomainError
+            A parameter value outside its declared domain.
         SimulationError
             The run fails (``partial`` holds the results up to the failure).
         """
         tic = _time.perf_counter()
-        c = self.compiled
-        p = self._parameter_vector(parameters or {})
-        x_start = c.state_start.copy()
-        units = self.info.get("units", {})
-        for name, value in (start or {}).items():
-            if name not in c.state_names:
-                raise UnknownNameError(
-                    f"start: {name!r} is not a state; the states are {', '.join(c.state_names)}"
+        for what, given in (("parameters", parameters), ("start", start)):
+            if given is not None and not isinstance(given, Mapping):
+                raise QuantityError(
+                    f"run: {what} must be a mapping {{name: value}}, such as "
+                    f'{{"m": "3 kg"}}; got {given!r}'
                 )
-            i = c.state_names.index(name)
-            if not c.state_uses_start[i]:
-                raise ValueError(
-                    f"start: {name} starts at steady state (init='steady'), so a start value "
-                    "would be ignored; declare it fixed=True or build with init='start'"
-                )
-            x_start[i] = in_unit(value, units.get(name, ""), f"start value of {name}")
-        by_name = dict(zip(c.parameter_names, p.tolist()))
-        bounds = np.array(
-            [by_name[raw] if isinstance(raw, str) else float(raw) for _, _, raw in self.bounds]
-        )
+        default = self._default.compiled
+        p = parameter_vector(default, parameters or {})
+        x_start = start_vector(default, start or {}, self.info.get("units", {}))
+        bounds = self.watch.bound_values(dict(zip(default.parameter_names, p.tolist())))
         # Nonsense physics (a negative mass) first: the divisor checks would only name
         # a symptom of it, and a run might even go through with it.
-        self.check_parameter_domains(p)
-        self.check_parameter_divisors(p, self._default.compiled)
+        self._checks.domains(default, p)
+        self._checks.divisors(default, p)
         self._use(self._default)
         run = Run(self, p, bounds)
         try:
@@ -351,198 +291,32 @@ class Simulator:
                 # Never a raw numpy/CasADi traceback: a SimulationError with the results.
                 raise SimulationError(internal_error_text(err, "the run")) from None
         except (SimulationError, Interrupted) as err:
-            err.partial = self._result(run, tic, complete=False, message=str(err))
+            err.partial = assemble_result(self, run, tic, complete=False, message=str(err))
             raise
         finally:
             self._use(self._default)  # the next run starts from the built state set
-        return self._result(run, tic, complete=True, message="")
-
-    def _check_cancellations(self, p: np.ndarray) -> None:
-        """A cancellation found with the build's parameter values holds for those only."""
-        values = dict(zip(self.compiled.parameter_names, p.tolist()))
-        for conv in self.compilation.cancellations:
-            changed = [(n, v0, values[n]) for n, v0 in conv.parameters if values.get(n, v0) != v0]
-            if changed:
-                what = ", ".join(f"{n} = {v:g} (built with {v0:g})" for n, v0, v in changed)
-                raise SimulationError(
-                    f"the model was converted for a cancellation ({', '.join(conv.cancelled)} "
-                    f"cancel in {conv.combination}) that holds only for the parameter values "
-                    f"of the build; this run has {what}. Build the simulator with these "
-                    "values (bs.build): its structure (relative degree, states) may differ.",
-                    time=self.options.t_start,
-                )
-
-    def _check_proofs(self, p: np.ndarray, c: CompiledModel) -> None:
-        """Divisors proven non-zero with the build's parameter values must stay proven
-        with this run's (checked only where the values differ)."""
-        if np.array_equal(p, c.parameter_values):
-            return
-        key = id(c)
-        if key not in self._proofs:  # (prepared with the machine; symbolic work)
-            self._proofs[key] = pivot_proofs(c.sorted)
-        values = dict(zip(c.parameter_names, p.tolist()))
-        failed = failed_proofs(self._proofs[key], c.sorted, values)
-        if failed:
-            changed = ", ".join(
-                f"{n} = {v:g}"
-                for n, v, v0 in zip(c.parameter_names, p.tolist(), c.parameter_values.tolist())
-                if v != v0
-            )
-            raise SimulationError(
-                "with the parameter values of this run (" + changed + ") the tearing of the "
-                "model may divide by zero: it was proven safe for the values of the build, "
-                "but these divisors can vanish now: " + "; ".join(failed) + ". Build the "
-                "simulator with these values (bs.build), so that the tearing avoids them.",
-                time=self.options.t_start,
-            )
+        return assemble_result(self, run, tic, complete=True, message="")
 
     def check_parameter_domains(self, p: np.ndarray | Mapping[str, float]) -> None:
         """Every value of ``p`` (the parameter vector, or name -> SI value overriding the
         defaults) must lie in its parameter's declared domain; raises
         :class:`ParameterDomainError` naming each one outside, its component and domain."""
+        default = self._default.compiled
         if not isinstance(p, np.ndarray):
-            p = self._parameter_vector(p)
-        problems = []
-        for info, value in zip(self._default.compiled.parameters, p.tolist(), strict=True):
-            text = info.domain_problem(value)
-            if text:
-                problems.append((info.name, value, text))
-        if problems:
-            raise ParameterDomainError(
-                "; ".join(text for _, _, text in problems)
-                + ". The run is refused before it starts: give "
-                + ("it a value" if len(problems) == 1 else "each a value")
-                + " in that range.",
-                tuple(problems),
-                time=self.options.t_start,
-            )
+            p = parameter_vector(default, p)
+        self._checks.domains(default, p)
 
     def check_parameter_divisors(
         self, p: np.ndarray, compiled: CompiledModel | None = None
     ) -> None:
         """Divisors made of parameters must not vanish with this run's values ``p`` (of
         ``compiled``, default: the state set in use); raises :class:`SimulationError`."""
-        c = compiled or self.compiled
-        self._check_cancellations(p)
-        self._check_proofs(p, c)
-        if not c.parameter_pivot_labels:
-            return
-        with np.errstate(all="ignore"):
-            values = np.asarray(c.parameter_pivots(p), dtype=float).ravel()
-        bad = [
-            label
-            for label, v in zip(c.parameter_pivot_labels, values)
-            if not (np.isfinite(v) and v != 0.0)
-        ]
-        if bad:
-            given = ", ".join(f"{n} = {v:g}" for n, v in zip(c.parameter_names, p.tolist()))
-            raise SimulationError(
-                "with the parameter values of this run a divisor of the model is zero: "
-                + "; ".join(bad)
-                + f". Parameters: {given}. Choose values for which it is not zero.",
-                time=self.options.t_start,
-            )
-
-    def _result(self, run: Run, tic: float, complete: bool, message: str) -> Result:
-        c = self.compiled
-        if run.columns:
-            data = np.concatenate(run.columns, axis=1)
-            tvec = np.concatenate(run.times)
-        else:
-            data = np.zeros((len(c.output_names), 0))
-            tvec = np.zeros(0)
-        values = {name: data[i] for i, name in enumerate(c.output_names)}
-        for name, target, sign in self.info.get("aliases", ()):
-            if target in values:
-                values.setdefault(name, sign * values[target])
-        critical = {}
-        if run.critical_t:
-            ct = np.array(run.critical_t)
-            cv = np.column_stack(run.critical_v)  # watched x points
-            row = {int(i): k for k, i in enumerate(self.watched_index)}
-            for name, (i, sign) in self._names.items():
-                if i in row:
-                    critical[name] = (ct, sign * cv[row[i]])
-        stats: dict[str, object] = {}
-        for solver in self.solvers():
-            for key, value in solver.counts().items():
-                stats[key] = int(stats.get(key, 0)) + value  # type: ignore[call-overload]
-        stats.update(
-            restarts=run.restarts,
-            roots_located=run.roots,
-            events=len(run.events),
-            output_points=len(tvec),
-            compiled_code=self.compiled_code,
-            solver_messages=tuple(run.messages),
-            state_switches=tuple(run.state_switches),
-        )
-        return Result(
-            time=tvec,
-            series=values,
-            units=self.info.get("units", {}),
-            states=c.state_names,
-            prescribed=tuple(self.info.get("prescribed", ())),
-            parameters=dict(zip(c.parameter_names, run.p.tolist())),
-            complete=complete,
-            message=message,
-            simulate_s=_time.perf_counter() - tic,
-            events=tuple(run.events),
-            warnings=tuple(run.warnings),
-            critical=critical,
-            stats=stats,
-            model=self.model_name,
-            bounds=self.resolved_bounds(run.p),
-            energy_flows=self.energy_flows,
-        )
+        self._checks.divisors(compiled or self.compiled, p)
 
     def resolved_bounds(self, p: np.ndarray) -> tuple[Bound, ...]:
         """The limits of a run with parameter vector ``p``: every variable's declared
         min/max (source ``"model"``) and ``options.limits`` (``"limits"``), with their
         values, on the preferred name of each quantity."""
-        flat = self._default.compiled.sorted.model.flat
-        declared = []
-        for info in (*flat.variables, *(a.info for a in flat.aliases)):
-            for side, raw in (("lower", info.min), ("upper", info.max)):
-                if raw is not None:
-                    declared.append(DeclaredLimit(info.name, side, raw, "model", info.description))
-        for name, lower, upper in self.options.limits:
-            for side, raw in (("lower", lower), ("upper", upper)):
-                if raw is not None:
-                    declared.append(DeclaredLimit(name, side, raw, "limits"))
-        values = dict(zip(self._default.compiled.parameter_names, p.tolist()))
-        return resolve_limits(declared, self.info.get("units", {}), values, self.aliases)
-
-    def _parameter_vector(self, overrides: Mapping[str, Amount]) -> np.ndarray:
-        """The default parameter vector with ``overrides`` (numbers in each parameter's
-        declared unit, or quantities converted to it)."""
-        c = self.compiled
-        p = c.parameter_values.copy()
-        index = {n: i for i, n in enumerate(c.parameter_names)}
-        infos = {info.name: info for info in self._default.compiled.parameters}
-        for name, value in overrides.items():
-            if name not in index:
-                raise unknown_name("parameter", name, index)
-            info = infos.get(name)
-            unit = info.unit if info is not None else ""
-            p[index[name]] = in_unit(value, unit, f"parameter {name!r}")
-        return p
-
-
-#: Bytes a recorded value costs, all copies counted: the result's arrays, the
-#: interpolation of tearing variables at output points, and a table written from it.
-RESULT_BYTES_PER_VALUE = 32
-
-
-def _check_result_memory(grid: OutputGrid, columns: int) -> None:
-    """Refuse, before anything is allocated, a run whose results would not fit in the
-    memory left (output points times recorded variables)."""
-    points = 1 + sum(len(seg) for seg in grid.segments)
-    need = points * max(columns, 1) * RESULT_BYTES_PER_VALUE
-    avail = available_memory()
-    if avail is not None and need > avail:
-        raise BuildError(
-            f"the results would take about {format_bytes(need)} ({points:,} output points "
-            f"x {columns} variables), but {format_bytes(avail)} of memory is available: "
-            "choose a larger output step; limits and extremes are found between output "
-            "points whatever the step"
+        return resolved_bounds(
+            self._default.compiled, self.options, self.info.get("units", {}), self.aliases, p
         )

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from backsim.simulate.errors import SimulationError
 from backsim.simulate.functions import FastFunction, ModelFunctions
 from backsim.simulate.jit import JitError
 
@@ -31,6 +32,8 @@ __all__ = ["Integrator", "NativeIda", "PythonIda", "Stretch"]
 
 #: Absolute tolerance of the algebraic variables relative to the states (PythonIda).
 ALGEBRAIC_ATOL = 1e3
+#: IDA's flag for max_num_steps steps taken without reaching the target (IDA_TOO_MUCH_WORK).
+TOO_MUCH_WORK = -1
 
 
 @dataclass(frozen=True)
@@ -39,8 +42,10 @@ class Stretch:
 
     ``status``: ``"done"`` (every target reached), ``"switch"`` (a switching function
     crossed zero at ``t``: the last root), ``"more"`` (stopped to hand over the roots
-    found so far; call again), ``"crawling"`` (roots at every step of one output
-    interval) or ``"failed"`` (``message`` says why). ``reached`` holds ``y`` at the
+    found so far; call again), ``"steps"`` (``max_num_steps`` steps without reaching
+    the next target, at ``t``; the session stays valid: call again to go on from
+    there), ``"crawling"`` (roots at every step of one output interval) or
+    ``"failed"`` (``message`` says why). ``reached`` holds ``y`` at the
     first targets (one column each); ``roots_t``, ``roots_y`` (columns) and
     ``roots_info`` (rows: +1/-1 for the root functions that rose/fell through zero)
     the roots found on the way, in order; ``t``, ``y``, ``yp``: where it stopped.
@@ -67,7 +72,9 @@ class Integrator(ABC):
     rtol, atol:
         Tolerances (``atol`` on the scaled variables).
     max_num_steps:
-        Most steps between two targets.
+        Most steps in one call of IDA (towards one target); after that many,
+        :meth:`Integrator.advance` hands back with status ``"steps"`` and the caller
+        decides whether to go on.
     max_step:
         Largest step [s] (0: none).
     first_step:
@@ -109,8 +116,8 @@ class Integrator(ABC):
     def advance(self, targets: np.ndarray, t_stop: float, n_modes: int, flood: int) -> Stretch:
         """Integrate through ``targets`` (increasing times [s]) without passing
         ``t_stop``. Stops at a root of one of the first ``n_modes`` root functions (a
-        switch), after more than ``flood`` roots within one output interval, or at a
-        failure."""
+        switch), after more than ``flood`` roots within one output interval, after
+        ``max_num_steps`` steps towards one target (resumable), or at a failure."""
 
     @abstractmethod
     def counts(self) -> dict[str, int]:
@@ -226,6 +233,8 @@ class PythonIda(Integrator):
                 y = out.y if out is not None else np.zeros(self.n)
                 return end("failed", np.nan, y, y, f"IDA returned the error flag {err.args[0]}")
             self._now = (int(out.nfev), int(out.njev))
+            if out.status == TOO_MUCH_WORK:  # resumable: the next step goes on from out.t
+                return end("steps", out.t, out.y, out.yp)
             if out.status < 0:
                 return end("failed", out.t, out.y, out.yp, out.message)
             if out.status == 2:
@@ -316,7 +325,11 @@ class NativeIda(Integrator):
         p = np.ascontiguousarray(p, dtype=float)
         b = np.ascontiguousarray(bounds, dtype=float)
         if p.size != self.functions.np or b.size != len(self.functions.layout.bounds):
-            raise ValueError(f"expected {self.functions.np} parameters, got {p.size}")
+            # (a defect of the simulator, not of the model: the vectors are built for it)
+            raise SimulationError(
+                f"internal error: the integrator expected {self.functions.np} parameters and "
+                f"{len(self.functions.layout.bounds)} limit values, got {p.size} and {b.size}"
+            )
         self._lib.bs_set(self._handle, p.ctypes.data, b.ctypes.data)
 
     def start(self, t: float, y: np.ndarray, yp: np.ndarray) -> None:
@@ -324,7 +337,10 @@ class NativeIda(Integrator):
         yp = np.ascontiguousarray(yp, dtype=float)
         flag = self._lib.bs_start(self._handle, float(t), y.ctypes.data, yp.ctypes.data)
         if flag:
-            raise RuntimeError(f"IDAReInit failed (flag {flag})")
+            raise SimulationError(
+                f"the integrator could not restart at t = {t:.6g} s (IDAReInit flag {flag})",
+                time=float(t),
+            )
 
     def advance(self, targets: np.ndarray, t_stop: float, n_modes: int, flood: int) -> Stretch:
         targets = np.ascontiguousarray(targets, dtype=float)
@@ -349,7 +365,7 @@ class NativeIda(Integrator):
             self._yp_out.ctypes.data,
         )
         k, r = int(self._ints[0]), int(self._ints[1])
-        status = {0: "done", 2: "switch", 3: "more", 4: "crawling"}.get(flag, "failed")
+        status = {0: "done", 2: "switch", 3: "more", 4: "crawling", 5: "steps"}.get(flag, "failed")
         message = ""
         if status == "failed":
             message = self._lib.bs_message(self._handle).decode("utf-8", "replace")

@@ -9,7 +9,7 @@ evaluate.evaluate`), and the output folder gets
 - PNG figures, unless ``figures=False``: ``NAME/duty_cycle.png`` (if the case asks for
   it) and ``NAME/valve.png`` per variant, ``friction.png`` (if the case has a
   ``[figures] friction`` entry) and ``comparison.png`` (two variants or more);
-- ``summary.json`` last, the marker of a complete study (:meth:`Study.summary`).
+- ``summary.json`` last, the marker of a complete study (:meth:`CompareOutcome.summary`).
 
 A failed simulation keeps its results up to the failure in
 ``NAME/partial_timeseries.csv``, beside the previous complete contents of the folder.
@@ -37,9 +37,9 @@ from backsim.io import OutputFolder
 from backsim.simulate.errors import SimulationError
 from backsim.studies import figures as fg
 from backsim.studies.case import Case, Reader
-from backsim.studies.evaluate import Study
+from backsim.studies.evaluate import CompareOutcome
 from backsim.studies.outputs import json_text, write_csv, write_parquet, write_png
-from backsim.studies.study import StudyType, register
+from backsim.studies.study import ProgressCallback, StudyType, register
 
 __all__ = ["COMPARE", "CompareSettings", "CompareStudy", "FrictionNote"]
 
@@ -64,7 +64,7 @@ class CompareSettings:
     jit: bool | None = None
 
 
-class CompareStudy(StudyType[CompareSettings, Study]):
+class CompareStudy(StudyType[CompareSettings, CompareOutcome]):
     """Variants of a case, simulated with one build of the inverse model: energies,
     peaks and limit violations of each, and the reduction of the energy drawn against
     the baseline."""
@@ -102,8 +102,16 @@ class CompareStudy(StudyType[CompareSettings, Study]):
             jit=None if jit is None else bool(jit),
         )
 
-    def compute(self, case: Case, settings: CompareSettings, folder: OutputFolder) -> Study:
-        """Build the inverse model once and simulate each variant of ``settings``."""
+    def compute(
+        self,
+        case: Case,
+        settings: CompareSettings,
+        folder: OutputFolder,
+        *,
+        progress: ProgressCallback | None = None,
+    ) -> CompareOutcome:
+        """Build the inverse model once and simulate each variant of ``settings`` (it
+        reports no progress)."""
         for name in settings.variants:  # each folder must lie under the output folder:
             folder.final(name)  # checked before the simulations, not after them
         if settings.baseline != case.report.baseline:
@@ -113,7 +121,7 @@ class CompareStudy(StudyType[CompareSettings, Study]):
         # Looked up at call time, so that a test can stand in for the simulations.
         return evaluation.evaluate(case, settings.variants, jit=settings.jit)
 
-    def write(self, outcome: Study, folder: OutputFolder, *, figures: bool) -> list[Path]:
+    def write(self, outcome: CompareOutcome, folder: OutputFolder, *, figures: bool) -> list[Path]:
         """The time series and figures of each variant, the friction and comparison
         figures, then ``summary.json``."""
         case = outcome.case
@@ -134,7 +142,9 @@ class CompareStudy(StudyType[CompareSettings, Study]):
         written.append(folder.write_text(self.marker, json_text(outcome.summary())))
         return written
 
-    def keep(self, error: BaseException, folder: OutputFolder, outcome: Study | None) -> None:
+    def keep(
+        self, error: BaseException, folder: OutputFolder, outcome: CompareOutcome | None
+    ) -> None:
         """Keep the results of a failed or stopped study.
 
         A failed simulation (:class:`SimulationError`): its results up to the failure go
@@ -154,7 +164,7 @@ class CompareStudy(StudyType[CompareSettings, Study]):
 
 
 def _keep_finished(
-    err: interrupts.Interrupted, folder: OutputFolder, outcome: Study | None
+    err: interrupts.Interrupted, folder: OutputFolder, outcome: CompareOutcome | None
 ) -> None:
     finished = list(outcome.runs) if outcome is not None else list(getattr(err, "finished", ()))
     kept: list[str] = []
@@ -186,12 +196,13 @@ def _keep_failed(err: SimulationError, folder: OutputFolder) -> None:
     partial: Any = err.partial
     if partial is None or not len(partial.time):
         return
-    name = getattr(err, "variant", "run")
+    name = err.variant or "run"
     path = write_csv(partial, folder, f"{name}/partial_timeseries.csv", now=True)
     raise SimulationError(
         f"{err} The results up to t = {partial.time[-1]:.6g} s are in {path}.",
         time=err.time,
         partial=partial,
+        variant=err.variant,
     ) from err
 
 
@@ -199,7 +210,7 @@ def _friction(case: Case, folder: OutputFolder) -> list[Path]:
     """The friction figure; a failed velocity sweep is a :class:`FrictionNote` (a
     warning), not an error of the study."""
     try:
-        curve = evaluation.friction_curve(case)
+        curve = fg.friction_curve(case)
     except BacksimError as err:
         text = " ".join(str(err).split())
         warnings.warn(

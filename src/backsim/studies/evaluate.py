@@ -9,45 +9,39 @@ For each variant :func:`evaluate` reports
   ``[report]`` names the variables; the balance is :mod:`backsim.simulate.energy`'s,
   the same as ``Result.summary`` of the Python API);
 - peaks: maximum and minimum (with their times) of the states and freed inputs;
-- violations of the case's limits and of the min/max the model declares
-  (:mod:`backsim.studies.limits`, windows found by :mod:`backsim.simulate.limits`);
+- violations of the case's limits and of the min/max the model declares, as the
+  simulator resolved them for the run (``result.bounds``, :mod:`backsim.simulate.limits`;
+  :mod:`backsim.studies.limits` names the case's source);
 - the build time (shared by all variants) and the simulation time of each run.
 
-:meth:`Study.summary` gives all of it as plain data for ``summary.json``.
+:meth:`CompareOutcome.summary` gives all of it as plain data for ``summary.json``.
 """
 
 from __future__ import annotations
 
-import math
-import time as _time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
 
-import casadi as ca
-import numpy as np
-
 from backsim import __version__
 from backsim.interrupts import Interrupted
 from backsim.library.energy import EnergyFlows
-from backsim.library.signals import Constant, Expression
 from backsim.model.model import Model
-from backsim.simulate import Result, SimulationError, Simulator, build
+from backsim.simulate import Result, SimulationError, Simulator, UnknownNameError, build
 from backsim.simulate.energy import EnergyBalance, energy_summary
 from backsim.simulate.limits import Aliases, Bound, Violation, violations
 from backsim.studies.case import Case, Variant
-from backsim.studies.limits import resolve_bounds
+from backsim.studies.limits import case_bounds
 
 __all__ = [
+    "CompareOutcome",
     "EnergyBalance",
-    "balance_data",
-    "FrictionCurve",
     "Peak",
-    "Study",
     "VariantRun",
+    "analyse",
+    "balance_data",
     "build_simulator",
     "evaluate",
-    "friction_curve",
 ]
 
 
@@ -114,20 +108,24 @@ class VariantRun:
 
 
 @dataclass(frozen=True, eq=False)
-class Study:
-    """A case evaluated for some of its variants (one build, one run per variant)."""
+class CompareOutcome:
+    """A case evaluated for some of its variants (one build, one run per variant);
+    ``compiled_code``: whether the runs ran in compiled C code (else the interpreter;
+    the two agree within the tolerances, not to the last digit)."""
 
     case: Case
     runs: tuple[VariantRun, ...]
     build_s: float
     structure: Mapping[str, object]
     aliases: Aliases
+    compiled_code: bool = False
 
     def run(self, name: str) -> VariantRun:
         for r in self.runs:
             if r.name == name:
                 return r
-        raise KeyError(f"no run of variant {name!r}; runs: {', '.join(r.name for r in self.runs)}")
+        runs = ", ".join(r.name for r in self.runs)
+        raise UnknownNameError(f"no run of variant {name!r}; runs: {runs}")
 
     @property
     def baseline(self) -> VariantRun:
@@ -156,6 +154,7 @@ class Study:
             },
             **c.presentation(),
             "build_s": self.build_s,
+            "compiled_code": self.compiled_code,
             "states": list(self.structure.get("states", [])),  # type: ignore[call-overload]
             "variants": {r.name: r.summary() for r in self.runs},
             "comparison": {
@@ -177,6 +176,11 @@ def build_simulator(case: Case, model: Model | None = None, **options: object) -
         "output_step": s.output_step,
         "rtol": s.rtol,
         "atol": s.atol,
+        # Phase bounds are output points: the energies per phase are read there, not
+        # interpolated between points, so they do not depend on the output step.
+        "output_times": tuple(
+            t for p in case.phases for t in (p.start, p.end) if s.t_start <= t <= s.t_end
+        ),
     }
     if model is None:
         # The case's limits and peaks are watched by the integrator: crossings and
@@ -193,7 +197,7 @@ def build_simulator(case: Case, model: Model | None = None, **options: object) -
 
 def evaluate(
     case: Case, variants: Sequence[str] | None = None, *, jit: bool | None = None
-) -> Study:
+) -> CompareOutcome:
     """Build the case's inverse model once and run it for each of ``variants`` (names;
     default: all, in the order of the case file). ``jit``: compiled model code (True),
     the interpreter (False) or automatic (None, see :func:`backsim.build`)."""
@@ -201,7 +205,7 @@ def evaluate(
     sim = build_simulator(case, jit=jit)
     build_s = float(sim.build_s)
     structure = sim.compilation.report()
-    aliases = Aliases.of_flat(sim.compiled.sorted.model.flat)
+    aliases = sim.aliases
     runs: list[VariantRun] = []
     for variant in chosen:
         try:
@@ -211,15 +215,17 @@ def evaluate(
                 f"variant {variant.name!r} ({variant.label}): {err}",
                 time=err.time,
                 partial=err.partial,
+                variant=variant.name,
             )
-            failed.variant = variant.name  # type: ignore[attr-defined]
             raise failed from err
         except Interrupted as err:  # its partial results are this variant's
             err.variant = variant.name
             err.finished = tuple(runs)  # type: ignore[attr-defined]  # kept by the caller
             raise
         runs.append(analyse(case, variant, result, build_s, aliases))
-    return Study(case, tuple(runs), build_s, MappingProxyType(structure), aliases)
+    return CompareOutcome(
+        case, tuple(runs), build_s, MappingProxyType(structure), aliases, sim.compiled_code
+    )
 
 
 def analyse(
@@ -237,7 +243,9 @@ def analyse(
     phases = {p.name: (p.start, p.end) for p in case.phases}
     shown = dict.fromkeys(names.preferred(n)[0] for n in case.report.peaks)
     peaks = tuple(_peak(result, n, case.unit(n)) for n in shown if n in result)
-    bounds = resolve_bounds(case.limits, case.model.variables, result.parameters, names)
+    # The simulator resolved the limits for this run (the case's [limits] were passed
+    # to build(limits=...) by build_simulator); only their source is renamed "case".
+    bounds = case_bounds(result.bounds, case.limits, names)
     summary = energy_summary(result, flows, phases, violations(result, bounds, phases))
     return VariantRun(
         variant=variant,
@@ -264,74 +272,3 @@ def _peak(result: Result, name: str, unit: str) -> Peak:
     """Extremes located between output points where the integrator watched ``name``."""
     e = result.extreme(name)
     return Peak(name, unit, e.max, e.t_max, e.min, e.t_min)
-
-
-# -- friction curve --------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class FrictionCurve:
-    """Friction force [``force_unit``] over velocity [``velocity_unit``], as computed by
-    the model's own equations in a backward simulation with a prescribed velocity sweep."""
-
-    velocity: np.ndarray
-    force: np.ndarray
-    velocity_name: str
-    force_name: str
-    velocity_unit: str
-    force_unit: str
-    variant: str
-    simulate_s: float
-
-
-#: Shape of the sweep: v(t) = -v_max*sinh(a*(2t/T - 1))/sinh(a), slow near v = 0.
-_SWEEP_SHAPE = 4.0
-
-
-def friction_curve(case: Case, variant: str | None = None) -> FrictionCurve:
-    """Sweep the case's friction velocity from ``+v_max`` to ``-v_max`` and record the
-    friction force: a backward simulation of the case's model in which the velocity is
-    prescribed instead of the duty cycle's outputs, and every prescribed input (a load)
-    is held at its initial value. Raises ValueError if the case has no
-    ``[figures.friction]`` entry; SimulationError/BuildError if the sweep fails."""
-    sweep = case.figures.friction
-    if sweep is None:
-        raise ValueError(f"{case.path}: no [figures] friction entry")
-    v = case.baseline if variant is None else case.variant(variant)
-    t_start = case.simulation.t_start
-    model = Model(case.model.factory())
-    for sig in case.duty_cycle:
-        is_input = case.model.variables[sig.variable].causality == "input"
-        if is_input and sig.variable != sweep.velocity:
-            held = float(sig.signal().evaluate(np.array([t_start]))[0])
-            model = model.prescribe(sig.variable, Constant(held))
-    v_max, T, a = sweep.v_max, sweep.duration, _SWEEP_SHAPE
-
-    def velocity(t: ca.SX) -> ca.SX:
-        return -v_max * ca.sinh(a * (2.0 * (t - t_start) / T - 1.0)) / math.sinh(a)
-
-    model = model.prescribe(
-        sweep.velocity, Expression(velocity, f"a velocity sweep over +-{v_max:g}")
-    )
-    s = case.simulation
-    tic = _time.perf_counter()
-    sim = build(
-        model,
-        t_start + T,
-        t_start=t_start,
-        init=s.init,
-        n_points=sweep.points,
-        rtol=s.rtol,
-        atol=s.atol,
-    )
-    result = sim.run(dict(v.parameters))
-    return FrictionCurve(
-        velocity=np.asarray(result[sweep.velocity]),
-        force=np.asarray(result[sweep.force]),
-        velocity_name=sweep.velocity,
-        force_name=sweep.force,
-        velocity_unit=case.unit(sweep.velocity),
-        force_unit=case.unit(sweep.force),
-        variant=v.name,
-        simulate_s=_time.perf_counter() - tic,
-    )

@@ -4,7 +4,8 @@
   references (paper Fig. 8: position, velocity, load);
 - :func:`valve_figure`: valve opening, chamber pressures and cumulated energies on three
   stacked axes (paper Figs. 9 and 10), with the limits drawn in;
-- :func:`friction_figure`: friction force over velocity as the model computes it (Fig. 6);
+- :func:`friction_figure`: friction force over velocity as the model computes it (Fig. 6),
+  from a velocity sweep of the case's model (:func:`friction_curve`);
 - :func:`comparison_figure`: the variants side by side.
 
 Values are shown in the case's display units (``report.display_units``: bar, %, kN...).
@@ -14,16 +15,30 @@ so they work without a display.
 
 from __future__ import annotations
 
+import math
+import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from backsim.studies.case import Case, convert
-from backsim.studies.evaluate import FrictionCurve, Study, VariantRun
+from backsim.library.signals import Constant, Expression
+from backsim.model.model import Model
+from backsim.simulate import build
+from backsim.studies.case import Case, CaseError, convert
+from backsim.studies.evaluate import CompareOutcome, VariantRun
 
-__all__ = ["comparison_figure", "duty_cycle_figure", "friction_figure", "valve_figure"]
+__all__ = [
+    "FrictionCurve",
+    "comparison_figure",
+    "duty_cycle_figure",
+    "friction_curve",
+    "friction_figure",
+    "valve_figure",
+]
 
 _WIDTH = 8.0  # in
 _PANEL = 2.4  # in per stacked axis
@@ -150,6 +165,79 @@ def valve_figure(run: VariantRun, case: Case) -> Figure:
     return fig
 
 
+# -- friction curve --------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FrictionCurve:
+    """Friction force [``force_unit``] over velocity [``velocity_unit``], as computed by
+    the model's own equations in a backward simulation with a prescribed velocity sweep."""
+
+    velocity: np.ndarray
+    force: np.ndarray
+    velocity_name: str
+    force_name: str
+    velocity_unit: str
+    force_unit: str
+    variant: str
+    simulate_s: float
+
+
+#: Shape of the sweep: v(t) = -v_max*sinh(a*(2t/T - 1))/sinh(a), slow near v = 0.
+_SWEEP_SHAPE = 4.0
+
+
+def friction_curve(case: Case, variant: str | None = None) -> FrictionCurve:
+    """Sweep the case's friction velocity from ``+v_max`` to ``-v_max`` and record the
+    friction force: a backward simulation of the case's model in which the velocity is
+    prescribed instead of the duty cycle's outputs, and every prescribed input (a load)
+    is held at its initial value. Raises CaseError if the case has no
+    ``[figures.friction]`` entry; SimulationError/BuildError if the sweep fails."""
+    sweep = case.figures.friction
+    if sweep is None:
+        raise CaseError(
+            case.path, "figures.friction", "no friction entry", "a [figures.friction] table"
+        )
+    v = case.baseline if variant is None else case.variant(variant)
+    t_start = case.simulation.t_start
+    model = Model(case.model.factory())
+    for sig in case.duty_cycle:
+        is_input = case.model.variables[sig.variable].causality == "input"
+        if is_input and sig.variable != sweep.velocity:
+            held = float(sig.signal().evaluate(np.array([t_start]))[0])
+            model = model.prescribe(sig.variable, Constant(held))
+    v_max, T, a = sweep.v_max, sweep.duration, _SWEEP_SHAPE
+
+    def velocity(t: ca.SX) -> ca.SX:
+        return -v_max * ca.sinh(a * (2.0 * (t - t_start) / T - 1.0)) / math.sinh(a)
+
+    model = model.prescribe(
+        sweep.velocity, Expression(velocity, f"a velocity sweep over +-{v_max:g}")
+    )
+    s = case.simulation
+    tic = time.perf_counter()
+    sim = build(
+        model,
+        t_start + T,
+        t_start=t_start,
+        init=s.init,
+        n_points=sweep.points,
+        rtol=s.rtol,
+        atol=s.atol,
+    )
+    result = sim.run(dict(v.parameters))
+    return FrictionCurve(
+        velocity=np.asarray(result[sweep.velocity]),
+        force=np.asarray(result[sweep.force]),
+        velocity_name=sweep.velocity,
+        force_name=sweep.force,
+        velocity_unit=case.unit(sweep.velocity),
+        force_unit=case.unit(sweep.force),
+        variant=v.name,
+        simulate_s=time.perf_counter() - tic,
+    )
+
+
 def friction_figure(curve: FrictionCurve, case: Case) -> Figure:
     """Friction force over velocity, from the model's equations (paper Fig. 6)."""
     fig = Figure(figsize=(6.0, 4.2), layout="constrained")
@@ -168,7 +256,7 @@ def friction_figure(curve: FrictionCurve, case: Case) -> Figure:
     return fig
 
 
-def comparison_figure(study: Study) -> Figure:
+def comparison_figure(study: CompareOutcome) -> Figure:
     """Variants side by side: cumulated energy drawn over time, energy drawn per phase,
     and where the energy goes (mechanical work and losses by kind)."""
     case = study.case
@@ -209,17 +297,17 @@ def comparison_figure(study: Study) -> Figure:
     neg = np.zeros(len(study.runs))
     xb = np.arange(len(study.runs))
     for kind in kinds:
-        vals = np.array(
+        bars = np.array(
             [
                 (r.total.energy_out or 0.0) if kind == "mechanical" else r.total.losses[kind]
                 for r in study.runs
             ]
         )
-        vals = _shown(case, e_in, vals)
-        bottom = np.where(vals >= 0, pos, neg)
-        ax_b.bar(xb, vals, 0.6, bottom=bottom, label=kind)
-        pos += np.where(vals >= 0, vals, 0.0)
-        neg += np.where(vals < 0, vals, 0.0)
+        bars = _shown(case, e_in, bars)
+        bottom = np.where(bars >= 0, pos, neg)
+        ax_b.bar(xb, bars, 0.6, bottom=bottom, label=kind)
+        pos += np.where(bars >= 0, bars, 0.0)
+        neg += np.where(bars < 0, bars, 0.0)
     for k, r in enumerate(study.runs):
         text = f"{float(_shown(case, e_in, r.total.energy_in)):.0f} {unit}"
         if r is not study.baseline:

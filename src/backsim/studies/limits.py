@@ -1,59 +1,53 @@
-"""The limits of a case: its ``[limits]`` and the min/max its model declares.
+"""The limits of a case as its outputs name them.
 
-What a limit and a violation are, and how violation windows are found, is the
-simulator's (:mod:`backsim.simulate.limits`; its names are re-exported here). What is
-the case's: the bounds of the case file's ``[limits]`` (numbers in the model's units
-or parameter names) together with the ``min``/``max`` its model declares, resolved for
-one variant's parameters, on the preferred name of each quantity (``aliases``), the
-same bound found in both kept once with both sources (``"case"``, ``"model"``).
+The simulator resolves every limit once (:mod:`backsim.simulate.limits`): the
+``min``/``max`` the model declares (source ``"model"``) and the case file's ``[limits]``,
+which :func:`backsim.studies.evaluate.build_simulator` hands to ``build(limits=...)``
+(source ``"limits"``), on the preferred name of each quantity, for each run's
+parameters (``result.bounds``). A study's outputs call the latter ``"case"`` and give
+them the case file's label; :func:`case_bounds` does that renaming and nothing else.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
+from dataclasses import replace
 
-from backsim.simulate.limits import (
-    TOLERANCE,
-    Aliases,
-    Bound,
-    DeclaredLimit,
-    Violation,
-    find_violations,
-    resolve_limits,
-)
-from backsim.studies.case import Limit, ModelVariable
+from backsim.simulate.limits import Aliases, Bound
+from backsim.studies.case import Limit
 
-__all__ = [
-    "TOLERANCE",
-    "Aliases",
-    "Bound",
-    "Violation",
-    "find_violations",
-    "resolve_bounds",
-]
+__all__ = ["case_bounds"]
 
 
-def resolve_bounds(
-    limits: Iterable[Limit],
-    variables: Mapping[str, ModelVariable],
-    parameters: Mapping[str, float],
-    aliases: Aliases | None = None,
+def case_bounds(
+    bounds: Iterable[Bound], limits: Iterable[Limit], aliases: Aliases
 ) -> tuple[Bound, ...]:
-    """Every bound of the case's ``limits`` and of the model's declared min/max, with
-    parameter names replaced by their values in ``parameters``. Bounds on names that
-    stand for the same quantity (``aliases``) are expressed on its preferred name, and
-    duplicates are merged."""
-    declared: list[DeclaredLimit] = []
+    """``bounds`` (a run's ``result.bounds``) with the source ``"limits"`` named
+    ``"case"`` (first, before ``"model"``) and the label of the case's limit (else the
+    model's description), the case's bounds first in the order of its ``[limits]``.
 
-    def add(variable: str, side: str, raw: float | str | None, source: str, label: str) -> None:
-        if raw is not None:
-            declared.append(DeclaredLimit(variable, side, raw, source, label))
-
+    ``limits`` are the case's ``[limits]`` that were passed to ``build(limits=...)``;
+    ``aliases`` the simulator's (``sim.aliases``), to find a limit declared on an alias.
+    """
+    order: dict[tuple[str, str], tuple[int, str]] = {}
     for lim in limits:
-        add(lim.variable, "lower", lim.lower, "case", lim.label)
-        add(lim.variable, "upper", lim.upper, "case", lim.label)
-    for var in variables.values():
-        add(var.name, "lower", var.min, "model", var.description)
-        add(var.name, "upper", var.max, "model", var.description)
-    units = {name: var.unit for name, var in variables.items()}
-    return resolve_limits(declared, units, parameters, aliases)
+        shown, sign = aliases.preferred(lim.variable)  # variable = sign * shown
+        for side, raw in (("lower", lim.lower), ("upper", lim.upper)):
+            if raw is not None:
+                if sign < 0:
+                    side = "upper" if side == "lower" else "lower"
+                order.setdefault((shown, side), (len(order), lim.label))
+    out = []
+    for b in bounds:
+        if "limits" in b.sources:
+            _, label = order.get((b.variable, b.side), (0, ""))
+            sources = ("case", *(s for s in b.sources if s != "limits"))
+            b = replace(b, sources=sources, label=label or b.label)
+        out.append(b)
+
+    def rank(b: Bound) -> tuple[int, int]:
+        if "case" in b.sources:
+            return (0, order.get((b.variable, b.side), (len(order), ""))[0])
+        return (1, 0)
+
+    return tuple(sorted(out, key=rank))

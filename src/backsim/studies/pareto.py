@@ -11,16 +11,22 @@ energy in against piston area or valve size), optionally only over the feasible 
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
-__all__ = ["ParetoFront", "non_dominated", "pareto_figure", "pareto_front"]
+from backsim.errors import BacksimError
+from backsim.simulate import UnknownNameError
+
+__all__ = ["ParetoError", "ParetoFront", "non_dominated", "pareto_figure", "pareto_front"]
+
+
+class ParetoError(BacksimError, ValueError):
+    """Points that have no Pareto front: not a table of designs x objectives, or a
+    maximize flag too many or too few."""
 
 
 def non_dominated(points: Any, maximize: Sequence[bool] | None = None) -> np.ndarray:
@@ -29,10 +35,10 @@ def non_dominated(points: Any, maximize: Sequence[bool] | None = None) -> np.nda
     never on the front. Equal rows do not dominate each other (both are kept)."""
     p = np.asarray(points, dtype=float)
     if p.ndim != 2:
-        raise ValueError(f"points must be a 2-d array (designs x objectives), got {p.shape}")
+        raise ParetoError(f"points must be a 2-d array (designs x objectives), got {p.shape}")
     flags = [False] * p.shape[1] if maximize is None else list(maximize)
     if len(flags) != p.shape[1]:
-        raise ValueError(f"{len(flags)} maximize flags for {p.shape[1]} objectives")
+        raise ParetoError(f"{len(flags)} maximize flags for {p.shape[1]} objectives")
     sign = np.where(np.asarray(flags, dtype=bool), -1.0, 1.0)
     q = p * sign  # every objective minimized
     valid = ~np.isnan(q).any(axis=1)
@@ -88,13 +94,6 @@ class ParetoFront:
             ],
         }
 
-    def write(self, path: Path) -> Path:
-        """Write :meth:`to_dict` as JSON, atomically."""
-        from backsim.io import atomic_write
-
-        text = json.dumps(self.to_dict(), indent=2) + "\n"
-        return atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
-
 
 def pareto_front(
     table: Any,
@@ -114,7 +113,8 @@ def pareto_front(
     frame = table if isinstance(table, pd.DataFrame) else pd.DataFrame(dict(table))
     for name in (x, y):
         if name not in frame.columns:
-            raise KeyError(f"no column {name!r}; the columns: {', '.join(map(str, frame.columns))}")
+            columns = ", ".join(map(str, frame.columns))
+            raise UnknownNameError(f"no column {name!r}; the columns: {columns}")
     keep = np.ones(len(frame), dtype=bool)
     if feasible is not None and feasible in frame.columns:
         keep &= frame[feasible].fillna(False).astype(bool).to_numpy()

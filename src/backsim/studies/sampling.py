@@ -23,10 +23,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["SAMPLE_METHODS", "full_factorial", "unit_samples"]
+from backsim.errors import BacksimError
+
+__all__ = ["SAMPLE_METHODS", "SamplingError", "full_factorial", "unit_samples"]
 
 #: The space-filling samples :func:`unit_samples` draws.
 SAMPLE_METHODS = ("lhs", "sobol")
+
+
+class SamplingError(BacksimError, ValueError):
+    """A sample method that is not one of :data:`SAMPLE_METHODS`."""
 
 
 def unit_samples(n: int, d: int, seed: int, method: str = "lhs") -> np.ndarray:
@@ -53,14 +59,14 @@ def unit_samples(n: int, d: int, seed: int, method: str = "lhs") -> np.ndarray:
 
     Raises
     ------
-    ValueError
-        ``method`` is not one of :data:`SAMPLE_METHODS`.
+    SamplingError
+        ``method`` is not one of :data:`SAMPLE_METHODS` (a ``ValueError``).
     """
     from scipy.stats import qmc  # imported here: scipy.stats takes a second to import
 
     engines = {"lhs": qmc.LatinHypercube, "sobol": qmc.Sobol}
     if method not in engines:
-        raise ValueError(f"no sample method {method!r}; one of {', '.join(SAMPLE_METHODS)}")
+        raise SamplingError(f"no sample method {method!r}; one of {', '.join(SAMPLE_METHODS)}")
     engine_class = engines[method]
     rng = np.random.default_rng(seed)
     try:

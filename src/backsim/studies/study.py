@@ -11,18 +11,22 @@ by side (``compare``), vary parameters over a grid (``sweep``), search the best 
 - :meth:`StudyType.write`: the outcome's files, into a staged output folder.
 
 The public :meth:`StudyType.run` composes them (as SciPy's ``OdeSolver.step`` wraps
-``_step_impl``): it locks and stages the output folder (:class:`backsim.io.OutputFolder`),
-lets the study write, and commits the files with the study's ``marker`` last, so that a
-folder either holds a complete study or says it does not. A study type whose results
-come in while it runs (a sweep's parts) writes them in :meth:`compute` through the same
-folder.
+``_step_impl``): it opens the output folder through one hook, :meth:`StudyType.folder`
+(by default locked and staged, :class:`backsim.io.OutputFolder`), lets the study write,
+and commits the files with the study's ``marker`` last, so that a folder either holds a
+complete study or says it does not. A study type whose results must outlive a stop
+(a sweep's parts) documents its own scheme and overrides :meth:`StudyType.folder` to
+return a locked, unstaged folder; it writes them in :meth:`compute` through it.
 
-Two optional pieces serve a study that a command runs: ``run(show=...)`` hands the
-outcome to the caller as soon as it is computed, before the files are written (the
-command prints its tables while the figures are drawn); :meth:`StudyType.keep` is
-called when computing, showing or writing fails or is stopped, and may keep what is
-finished (``compare`` keeps the time series of the variants simulated to the end and
-the results of the interrupted one up to the interrupt). By default nothing is kept.
+Three optional pieces serve a study that a command runs: ``run(progress=...)`` is a
+callable that :meth:`compute` hands where the study stands while it runs (each type
+says what it reports; the command draws it, the study never writes to the terminal);
+``run(show=...)`` hands the outcome to the caller as soon as it is computed, before the
+files are written (the command prints its tables while the figures are drawn);
+:meth:`StudyType.keep` is called when computing, showing or writing fails or is
+stopped, and may keep what is finished (``compare`` keeps the time series of the
+variants simulated to the end and the results of the interrupted one up to the
+interrupt). By default nothing is kept.
 
 Registering a type (:func:`register`) lets callers find it by name (:func:`study_type`,
 which refuses an unknown name with the list of known ones). ``docs/study-types.md``
@@ -41,10 +45,22 @@ from backsim.errors import BacksimError
 from backsim.io import OutputFolder
 from backsim.studies.case import Case, CaseError
 
-__all__ = ["BUILT_IN", "StudyType", "register", "registered", "study_type"]
+__all__ = [
+    "BUILT_IN",
+    "ProgressCallback",
+    "StudyType",
+    "StudyTypeError",
+    "register",
+    "registered",
+    "study_type",
+]
 
 SettingsT = TypeVar("SettingsT")
 OutcomeT = TypeVar("OutcomeT")
+#: What :meth:`StudyType.compute` calls with where the study stands (each study type
+#: documents what it reports: a sweep a :class:`~backsim.studies.sweep.Progress`, an
+#: optimization a line of text per finished local search).
+ProgressCallback = Callable[[Any], None]
 
 
 class StudyType(ABC, Generic[SettingsT, OutcomeT]):
@@ -82,12 +98,21 @@ class StudyType(ABC, Generic[SettingsT, OutcomeT]):
         """
 
     @abstractmethod
-    def compute(self, case: Case, settings: SettingsT, folder: OutputFolder) -> OutcomeT:
+    def compute(
+        self,
+        case: Case,
+        settings: SettingsT,
+        folder: OutputFolder,
+        *,
+        progress: ProgressCallback | None = None,
+    ) -> OutcomeT:
         """Run the study; returns its outcome (what :meth:`write` writes).
 
-        ``folder`` is the locked, staged output folder: a study whose results come in
-        while it runs may write them there (they are committed with the rest); files
-        of a completed study go through :meth:`write`. Simulation errors propagate as
+        ``folder`` is the locked output folder (:meth:`folder`): a study whose results
+        come in while it runs may write them there (they are committed with the rest);
+        files of a completed study go through :meth:`write`. ``progress``, if given, is
+        called with where the study stands (what, the study type documents); an
+        exception it raises stops the study. Simulation errors propagate as
         :class:`~backsim.simulate.errors.SimulationError`; a stop by the user as
         :class:`~backsim.interrupts.Interrupted`.
         """
@@ -112,6 +137,13 @@ class StudyType(ABC, Generic[SettingsT, OutcomeT]):
         are. The default keeps nothing: the folder stays as it was.
         """
 
+    def folder(self, out: Path) -> OutputFolder:
+        """The output folder :meth:`run` opens: locked against a second backsim command
+        and staged (its files appear, complete, when the study is done). A study type
+        with its own documented scheme of files returns an unstaged one
+        (``OutputFolder(out, marker=..., staged=False)``)."""
+        return OutputFolder(out, marker=self.marker)
+
     def run(
         self,
         case: Case,
@@ -119,22 +151,26 @@ class StudyType(ABC, Generic[SettingsT, OutcomeT]):
         *,
         figures: bool = True,
         show: Callable[[OutcomeT], None] | None = None,
+        progress: ProgressCallback | None = None,
         **overrides: Any,
     ) -> tuple[OutcomeT, list[Path]]:
         """Read the settings, compute and write the study into folder ``out``.
 
-        The folder is locked against a second backsim command and staged: its files
-        appear, complete, when the study is done (the marker last); a failure or a stop
-        leaves the previous complete study or no marker, plus what :meth:`keep` keeps.
-        ``show``, if given, is called with the outcome once it is computed, before the
-        files are written. Returns the outcome and the paths written.
+        The folder (:meth:`folder`) is locked against a second backsim command and, by
+        default, staged: its files appear, complete, when the study is done (the marker
+        last); a failure or a stop leaves the previous complete study or no marker,
+        plus what :meth:`keep` keeps. ``progress``, if given, gets where the study
+        stands while it computes; ``show``, if given, is called with the outcome once
+        it is computed, before the files are written. ``overrides``: the caller's
+        settings by name (see :meth:`read_settings`). Returns the outcome and the paths
+        written.
         """
         table = case.studies.get(self.name, {})
         settings = self.read_settings(case, table, overrides)
-        with OutputFolder(Path(out), marker=self.marker) as folder:
+        with self.folder(Path(out)) as folder:
             outcome: OutcomeT | None = None
             try:
-                outcome = self.compute(case, settings, folder)
+                outcome = self.compute(case, settings, folder, progress=progress)
                 if show is not None:
                     show(outcome)
                 written = self.write(outcome, folder, figures=figures)
@@ -156,15 +192,20 @@ BUILT_IN: Mapping[str, str] = {
 }
 
 
+class StudyTypeError(BacksimError, ValueError):
+    """A study type that cannot be registered: its name is taken by another class."""
+
+
 def register(study: StudyType[Any, Any]) -> StudyType[Any, Any]:
     """Make ``study`` known by its name (:func:`study_type`); returns it.
 
     The same class registered again (a module reloaded, a notebook cell run twice)
-    replaces the first; another class under a taken name is a ``ValueError``."""
+    replaces the first; another class under a taken name is a :class:`StudyTypeError`
+    (a ``ValueError``)."""
     name = study.name
     old = _REGISTRY.get(name)
     if old is not None and _qualified(type(old)) != _qualified(type(study)):
-        raise ValueError(
+        raise StudyTypeError(
             f"a study type named {name!r} is registered already ({_qualified(type(old))}); "
             "give the new one another name"
         )

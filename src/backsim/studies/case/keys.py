@@ -8,11 +8,13 @@ A_p?``).
 
 from __future__ import annotations
 
-import difflib
 import json
 import re
-from collections.abc import Iterable
 
+from backsim.errors import did_you_mean
+
+# did_you_mean is backsim.errors' (one hint format for every message), re-exported for the
+# case modules that build their messages from this one.
 __all__ = ["did_you_mean", "key_path", "type_words"]
 
 _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
@@ -30,13 +32,6 @@ def key_path(prefix: str, *parts: str) -> str:
         else:  # control characters (NUL, newlines) are shown escaped, never raw
             out.append(json.dumps(p))
     return ".".join(out)
-
-
-def did_you_mean(name: str, choices: Iterable[str]) -> str:
-    """``"; did you mean A_p or A_r?"`` for the up to three ``choices`` close to
-    ``name``, empty if none is."""
-    close = difflib.get_close_matches(name, list(choices), n=3, cutoff=0.6)
-    return f"; did you mean {' or '.join(close)}?" if close else ""
 
 
 def type_words(value: object) -> str:

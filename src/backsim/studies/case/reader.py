@@ -14,7 +14,6 @@ told apart (pint takes 1 Hz = 1 rad/s; they differ by 2*pi).
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +21,14 @@ from typing import Any
 
 from backsim.studies.case.keys import did_you_mean, key_path, type_words
 from backsim.studies.case.schema import Case, CaseError, ModelInfo, ModelParameter
-from backsim.units import UnitError, convert, dimension, parse_quantity, parse_unit
+from backsim.units import (
+    FrequencyUnitError,
+    UnitError,
+    dimension,
+    parse_unit,
+    split_quantity,
+    to_unit,
+)
 
 __all__ = ["Reader", "parameter_value", "text_number", "written_unit"]
 
@@ -108,46 +114,22 @@ class Reader:
     ) -> float:
         """A quantity in ``unit``: a bare number (in ``number_unit``, default ``unit``) or
         a string with a unit of the same dimension, converted."""
-        target = parse_unit(unit)
         example = f'"1.5 {unit}"' if unit not in ("1", "") else '"2.5 %"'
         expected = (
-            f"a number in {unit} or a string with a unit of dimension {dimension(target)}"
+            f"a number in {unit} or a string with a unit of dimension {dimension(unit)}"
             f" such as {example}"
         )
         if what:
             expected = f"{what}: {expected}"
-        if isinstance(value, bool):
-            raise self.error(key, f"got a boolean {value!r}", expected)
-        if isinstance(value, (int, float)):
-            v = float(value)
-            if not math.isfinite(v):
-                raise self.error(key, f"got {v!r}", expected)
-            if number_unit is not None and number_unit != unit:
-                v = convert(v, number_unit, unit)
-        elif isinstance(value, str):
-            try:
-                number, given = parse_quantity(value)
-            except UnitError as err:
-                raise self.error(key, str(err), expected) from None
-            if given.dimensionality != target.dimensionality:
-                raise self.error(
-                    key,
-                    f"{value!r} has dimension {dimension(given)}, but {unit} "
-                    f"({dimension(target)}) is needed",
-                    expected,
-                )
-            if _angular_mismatch(given, target):
-                raise self.error(
-                    key,
-                    f"{value!r}: Hz and rad/s differ by 2*pi",
-                    f"a value in {unit} (an angular frequency is in rad/s, a frequency in Hz)",
-                )
-            try:
-                v = convert(number, given, target)
-            except UnitError as err:
-                raise self.error(key, str(err), expected) from None
-        else:
+        if not isinstance(value, (bool, int, float, str)):  # a TOML array or table
             raise self.error(key, f"got {type_words(value)}", expected)
+        try:
+            v = to_unit(value, unit, number_unit=number_unit)
+        except FrequencyUnitError as err:
+            angular = "an angular frequency is in rad/s, a frequency in Hz"
+            raise self.error(key, str(err), f"a value in {unit} ({angular})") from None
+        except UnitError as err:
+            raise self.error(key, str(err), expected) from None
         if positive and v <= 0.0:
             raise self.error(key, f"got {value!r}, not positive", f"a positive {expected}")
         return v
@@ -194,14 +176,6 @@ class Reader:
         return tuple(self.variable(v, f"{key}[{i}]", model) for i, v in enumerate(value))
 
 
-def _angular_mismatch(given: Any, target: Any) -> bool:
-    """True for Hz given where rad/s is meant or the reverse (pint takes 1 Hz = 1 rad/s)."""
-    g, t = str(given), str(target)
-    if given.dimensionality != parse_unit("1/s").dimensionality:
-        return False
-    return ("hertz" in g and "radian" in t) or ("radian" in g and "hertz" in t)
-
-
 # -- parameter values, from the case file or from the command line ---------------------
 
 
@@ -239,17 +213,14 @@ def parameter_value(
     return reader.quantity(value, key, parameter.unit, what=what)
 
 
-_NUMBER_TEXT = re.compile(r"^\s*[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\s*")
-
-
 def text_number(value: object) -> object:
     """``value`` with a string that is only a number (command-line text such as
     ``"3"`` or ``"-1e-3"``) as that float, read in the model's unit like a TOML number;
     anything else (``"3 cm^2"``, numbers, other types) unchanged."""
     if isinstance(value, str):
-        m = _NUMBER_TEXT.match(value)
-        if m and m.end() == len(value):
-            return float(value)
+        parts = split_quantity(value)
+        if parts is not None and not parts[1]:
+            return float(parts[0])
     return value
 
 
@@ -257,8 +228,6 @@ def written_unit(value: object, unit: str) -> str:
     """The unit a quantity was written in: the unit part of a string such as
     ``"3 cm^2"`` (``"cm^2"``), ``unit`` for a bare number or a string without one."""
     if isinstance(value, str):
-        text = value.strip()
-        m = _NUMBER_TEXT.match(text)
-        written = text[m.end() :].strip() if m else ""
-        return written or unit
+        parts = split_quantity(value)
+        return (parts[1] if parts else "") or unit
     return unit

@@ -38,7 +38,8 @@ class CaseError(BacksimError, ValueError):
         where = f"{self.path}: {key}" if key else self.path
         text = f"{where}: {problem}"
         if expected:
-            text += f"; expected {expected}"
+            # After a question ("did you mean b?") a new sentence reads better than "?;".
+            text += f" Expected {expected}" if problem.endswith("?") else f"; expected {expected}"
         super().__init__(text)
 
 

@@ -41,9 +41,9 @@ variants (``NAME/timeseries.parquet``) to the output folder.
 Example
 -------
 >>> from backsim.studies.case import load_case
->>> from backsim.studies.optimize import OptimizeStudy
+>>> from backsim.studies.optimize import OPTIMIZE
 >>> case = load_case("examples/servo_hydraulic/case.toml")  # doctest: +SKIP
->>> outcome, files = OptimizeStudy().run(
+>>> outcome, files = OPTIMIZE.run(
 ...     case, "out/opt", design=["A_p=3cm^2:10cm^2", "alpha=0.3:1"], starts=2, max_evals=40
 ... )  # doctest: +SKIP
 >>> outcome.optimum.design  # doctest: +SKIP
@@ -59,7 +59,7 @@ from backsim.studies.optimize.criteria import (
     parse_figure,
 )
 from backsim.studies.optimize.design import DesignVariable, parse_design, parse_design_option
-from backsim.studies.optimize.evaluation import Evaluation, measure, simulate_design
+from backsim.studies.optimize.evaluation import Evaluation, bound_name, measure, simulate_design
 from backsim.studies.optimize.journal import JOURNAL
 from backsim.studies.optimize.optimum import Optimum, StartReport
 from backsim.studies.optimize.outputs import OPTIMUM, parse_pareto, write_outputs
@@ -72,7 +72,12 @@ from backsim.studies.optimize.settings import (
     settings_from_case,
     settings_from_options,
 )
-from backsim.studies.optimize.study import OptimizeOutcome, OptimizePlan, OptimizeStudy
+from backsim.studies.optimize.study import (
+    OPTIMIZE,
+    OptimizeOutcome,
+    OptimizeSettings,
+    OptimizeStudy,
+)
 
 __all__ = [
     "FIGURE_HELP",
@@ -80,17 +85,19 @@ __all__ = [
     "MAX_EVALS",
     "MAX_STARTS",
     "METHODS",
+    "OPTIMIZE",
     "OPTIMUM",
     "Constraint",
     "DesignVariable",
     "Evaluation",
     "Figure",
     "OptimizeOutcome",
-    "OptimizePlan",
+    "OptimizeSettings",
     "OptimizeStudy",
     "Optimum",
     "Settings",
     "StartReport",
+    "bound_name",
     "measure",
     "optimize",
     "parse_constraint",

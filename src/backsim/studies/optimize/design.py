@@ -8,10 +8,10 @@ coefficient from 2e-8 to 5e-7 is searched as evenly per decade as an area is per
 
 from __future__ import annotations
 
-import difflib
 import math
 from dataclasses import dataclass
 
+from backsim.errors import did_you_mean
 from backsim.studies.case import (
     Case,
     Reader,
@@ -92,8 +92,7 @@ def parse_design(
     r = Reader(case.path)
     params = case.model.parameters
     if name not in params:
-        close = difflib.get_close_matches(name, list(params), n=3, cutoff=0.6)
-        hint = f"; did you mean {' or '.join(close)}?" if close else ""
+        hint = did_you_mean(name, params)
         raise r.error(
             key,
             f"the model {case.model.name!r} has no parameter {name!r}{hint}",

@@ -19,15 +19,16 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
-from backsim.simulate import SimulationError
+from backsim.formatting import with_unit
+from backsim.simulate import SimulationError, Simulator
+from backsim.simulate.limits import TOLERANCE, Bound
 from backsim.studies.case import Case, Variant, load_case
 from backsim.studies.evaluate import VariantRun, analyse, build_simulator
-from backsim.studies.limits import TOLERANCE, Aliases, Bound
 from backsim.studies.optimize.settings import Settings
+from backsim.studies.simulators import BuiltSimulator, cached_simulator, caught_notes
 
 __all__ = [
     "RUN_ERRORS",
-    "BuiltModel",
     "Evaluation",
     "bound_name",
     "built_model",
@@ -83,8 +84,7 @@ def bound_name(b: Bound) -> str:
     op = ">=" if b.side == "lower" else "<="
     if b.parameter:
         return f"{b.variable} {op} {b.parameter}"
-    unit = "" if b.unit in ("", "1") else f" {b.unit}"
-    return f"{b.variable} {op} {b.limit:g}{unit}"
+    return f"{b.variable} {op} {with_unit(f'{b.limit:g}', b.unit)}"
 
 
 def _scales(bounds: Sequence[Bound]) -> dict[str, float]:
@@ -98,7 +98,7 @@ def _scales(bounds: Sequence[Bound]) -> dict[str, float]:
 def measure(run: VariantRun, settings: Settings) -> tuple[float, dict[str, float], bool]:
     """The objective [its unit], the normalized constraints (name -> value, <= 0 holds)
     and the feasibility of a simulated design. A bound holds within the tolerance of
-    :func:`backsim.studies.limits.find_violations`, so that a feasible design is one
+    :func:`backsim.simulate.limits.find_violations`, so that a feasible design is one
     with no violation in its summary."""
     scales = _scales(run.bounds)
     values: dict[str, float] = {}
@@ -133,55 +133,32 @@ def evaluation_of(
 RUN_ERRORS = (SimulationError, ArithmeticError, ValueError, RuntimeError)
 
 
-@dataclass(frozen=True, eq=False)
-class BuiltModel:
-    """A case with its simulator, built once per process: ``aliases`` of its variables,
-    the build time ``build_s`` [s] and the warnings of the build (``notes``)."""
-
-    case: Case
-    sim: Any
-    aliases: Aliases
-    build_s: float
-    notes: tuple[str, ...]
-
-    def prescribed(self) -> frozenset[str]:
-        """Preferred names of the variables the duty cycle prescribes."""
-        return frozenset(self.aliases.preferred(s.variable)[0] for s in self.case.duty_cycle)
-
-
-#: Simulators built in THIS process, by (case file, jit, step and time limits): CasADi
-#: functions cannot be pickled, so each worker process builds its own once and keeps it
-#: for its starts.
-_BUILT: dict[tuple[str, bool, int, float], BuiltModel] = {}
-
-
 def _texts(caught: Sequence[warnings.WarningMessage]) -> tuple[str, ...]:
-    """The warnings' messages on one line each, each once."""
-    return tuple(dict.fromkeys(" ".join(str(w.message).split()) for w in caught))
+    """The warnings' messages on one line each, each once (as the journal keeps them)."""
+    return tuple(text for _, text in caught_notes(caught))
 
 
-def built_model(case_path: str, settings: Settings, case: Case | None = None) -> BuiltModel:
+def built_model(case_path: str, settings: Settings, case: Case | None = None) -> BuiltSimulator:
     """The simulator of the case at ``case_path`` (read unless ``case`` is given) for
-    ``settings`` (jit, step limit, time limit) in this process, built on first use; it
-    watches the variables of the report's peaks, the objective and the constraints."""
-    key = (str(case_path), settings.jit, settings.max_steps, settings.time_limit)
-    if key not in _BUILT:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            case = case if case is not None else load_case(case_path)
-            watched = [c.figure.variable for c in settings.constraints if c.figure.variable]
-            watched += [settings.objective.variable] if settings.objective.variable else []
-            sim = build_simulator(
-                case,
-                watch=tuple(dict.fromkeys([*case.report.peaks, *watched])),
-                jit=settings.jit,
-                max_num_steps=settings.max_steps,
-                max_wall_s=settings.time_limit or None,
-            )
-        aliases = Aliases.of_flat(sim.compiled.sorted.model.flat)
-        _BUILT.clear()  # one case per process at a time
-        _BUILT[key] = BuiltModel(case, sim, aliases, float(sim.build_s), _texts(caught))
-    return _BUILT[key]
+    ``settings`` (jit, step limit, time limit) in this process, built on first use
+    (:func:`backsim.studies.simulators.cached_simulator`); it watches the variables of
+    the report's peaks, the objective and the constraints."""
+
+    def make() -> tuple[Case, Simulator]:
+        c = case if case is not None else load_case(case_path)
+        watched = [k.figure.variable for k in settings.constraints if k.figure.variable]
+        watched += [settings.objective.variable] if settings.objective.variable else []
+        sim = build_simulator(
+            c,
+            watch=tuple(dict.fromkeys([*c.report.peaks, *watched])),
+            jit=settings.jit,
+            max_num_steps=settings.max_steps,
+            max_wall_s=settings.time_limit_s,
+        )
+        return c, sim
+
+    key = ("optimize", str(case_path), settings.jit, settings.max_steps, settings.time_limit_s)
+    return cached_simulator(key, make)
 
 
 def design_variant(name: str, base: Mapping[str, float], design: Mapping[str, float]) -> Variant:
@@ -192,7 +169,7 @@ def design_variant(name: str, base: Mapping[str, float], design: Mapping[str, fl
 
 
 def simulate_design(
-    built: BuiltModel, variant: Variant
+    built: BuiltSimulator, variant: Variant
 ) -> tuple[VariantRun | None, str, float, tuple[str, ...]]:
     """Simulate and analyse ``variant``: (run or None, the error message if it failed,
     wall time [s], the warnings' texts). A failed simulation is not an error here: the

@@ -72,7 +72,8 @@ def problem_identity(case: Case, settings: Settings, base: Mapping[str, float]) 
         "constraints": [repr(c) for c in settings.constraints],
         "jit": settings.jit,
         "max_steps": settings.max_steps,
-        "time_limit": float(settings.time_limit).hex(),
+        # 0 for none: the identity of journals written before time_limit_s was None.
+        "time_limit": float(settings.time_limit_s or 0.0).hex(),
     }
     return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:20]
 

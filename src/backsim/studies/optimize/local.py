@@ -26,7 +26,6 @@ import numpy as np
 
 from backsim.studies.optimize.criteria import PENALTY_CONSTRAINT
 from backsim.studies.optimize.evaluation import (
-    BuiltModel,
     Evaluation,
     built_model,
     design_variant,
@@ -35,6 +34,7 @@ from backsim.studies.optimize.evaluation import (
 )
 from backsim.studies.optimize.journal import Journal, Record, design_key
 from backsim.studies.optimize.settings import Settings
+from backsim.studies.simulators import BuiltSimulator
 
 __all__ = ["FIRST_STEP", "PENALTY_OBJECTIVE", "LocalTask", "local_search"]
 
@@ -71,7 +71,7 @@ class LocalTask:
 class _Search:
     """One local search's evaluations (a working object)."""
 
-    built: BuiltModel
+    built: BuiltSimulator
     task: LocalTask
     start: int
     budget: int

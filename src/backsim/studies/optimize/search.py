@@ -29,7 +29,6 @@ from backsim.studies.evaluate import VariantRun
 from backsim.studies.optimize.criteria import PENALTY_CONSTRAINT
 from backsim.studies.optimize.design import DesignVariable
 from backsim.studies.optimize.evaluation import (
-    BuiltModel,
     Evaluation,
     bound_name,
     built_model,
@@ -44,6 +43,7 @@ from backsim.studies.optimize.optimum import Optimum, StartReport
 from backsim.studies.optimize.settings import Settings, base_variant
 from backsim.studies.parallel import WorkerPool
 from backsim.studies.sampling import unit_samples
+from backsim.studies.simulators import BuiltSimulator
 
 __all__ = ["optimize"]
 
@@ -93,7 +93,7 @@ def optimize(
     build_tic = time.perf_counter()
     built = built_model(str(case.path), settings, case)
     build_s = time.perf_counter() - build_tic
-    notes = list(built.notes)
+    notes = [text for _, text in built.notes]
 
     # The named variants: for the comparison, the constraint names and the reference.
     variants: dict[str, VariantRun | None] = {}
@@ -211,7 +211,7 @@ def optimize(
         variant_errors=MappingProxyType(errors),
         build_s=build_s,
         seconds=time.perf_counter() - tic,
-        method=MappingProxyType(_method_description(settings, workers)),
+        method=MappingProxyType(_method_description(settings, workers, built)),
         notes=tuple(notes),
     )
 
@@ -251,7 +251,7 @@ def _active(settings: Settings, best: Evaluation, fixed: frozenset[str]) -> tupl
 
 
 def _fixed_constraints(
-    runs: Sequence[VariantRun], built: BuiltModel, design: Sequence[DesignVariable]
+    runs: Sequence[VariantRun], built: BuiltSimulator, design: Sequence[DesignVariable]
 ) -> frozenset[str]:
     """Bounds on prescribed variables whose limit no design parameter moves: they hold
     (or not) the same for every design, so the search keeps no margin to them and they
@@ -266,7 +266,7 @@ def _fixed_constraints(
     return frozenset(out)
 
 
-def _method_description(settings: Settings, workers: int) -> dict[str, Any]:
+def _method_description(settings: Settings, workers: int, built: BuiltSimulator) -> dict[str, Any]:
     """The method as ``optimum.json`` records it."""
     name = {"cobyqa": "COBYQA", "cobyla": "COBYLA"}[settings.method]
     what = {
@@ -291,7 +291,10 @@ def _method_description(settings: Settings, workers: int) -> dict[str, Any]:
         "failed_simulation": "infeasible: every normalized constraint "
         f"{PENALTY_CONSTRAINT}, the objective of the nearest design that ran",
         "jit": settings.jit,
+        # What ran (the jit falls back to the interpreter without a C compiler); the
+        # two agree to the 7th digit, within the tolerances.
+        "compiled_code": built.sim.compiled_code,
         "max_steps": settings.max_steps,
-        "time_limit_s": settings.time_limit,
+        "time_limit_s": settings.time_limit_s,
         "workers": workers,
     }

@@ -77,13 +77,14 @@ class Settings:
     land strictly inside; ``active_tol``: a constraint whose normalized value is within
     this of 0 (a design bound within it in normalized coordinates) is reported active;
     ``jit``: compile the model with gcc (default: when a C compiler is there, unless
-    ``BACKSIM_JIT=0``); ``max_steps``: the integrator's step limit between two output
-    points (``SimulationOptions.max_num_steps``): a design whose inverse ceases to exist
-    makes the integrator grind with tiny steps; the limit stops it after a fixed amount
+    ``BACKSIM_JIT=0``); ``max_steps``: the steps of one integrator call
+    (``SimulationOptions.max_num_steps``): a design whose inverse ceases to exist makes
+    the integrator grind with tiny steps; a call that gets nowhere is a crawl and the
+    run stops (its total work is bounded by ``max_work`` as well), after a fixed amount
     of work, the same on every machine, so the same command gives the same optimum
-    anywhere; ``time_limit`` [s]: a last-resort wall-clock guard
-    (``SimulationOptions.max_wall_s``; 0, the default: none; a run stopped by it makes
-    the result depend on the machine's load).
+    anywhere; ``time_limit_s`` [s]: a last-resort wall-clock guard on one simulation
+    (``SimulationOptions.max_wall_s``; None, the default: none; a run stopped by it
+    makes the result depend on the machine's load).
     """
 
     design: tuple[DesignVariable, ...]
@@ -98,7 +99,7 @@ class Settings:
     active_tol: float = 5e-3
     jit: bool = field(default_factory=jit_default)
     max_steps: int = 500
-    time_limit: float = 0.0
+    time_limit_s: float | None = None
 
 
 def base_variant(case: Case, settings: Settings) -> Variant:
@@ -202,13 +203,14 @@ def settings_from_options(
     max_evals: int | None = None,
     seed: int | None = None,
     method: str | None = None,
-    time_limit: float | None = None,
+    time_limit_s: float | None = None,
     jit: bool | None = None,
 ) -> Settings:
     """Settings from ``table`` (see :func:`settings_from_table`) with entries replaced
     by options as the command line writes them: ``design`` as ``NAME=LOW:HIGH`` texts,
     ``objective`` and ``constraints`` as texts (:func:`parse_figure`,
-    :func:`parse_constraint`), ``time_limit`` [s] (0: none), ``jit`` (None: automatic).
+    :func:`parse_constraint`), ``time_limit_s`` [s] (None: none; the command line's
+    ``--time-limit 0`` is None), ``jit`` (None: automatic).
     None (or an empty sequence) leaves the table's entry, or the default.
 
     Raises
@@ -225,8 +227,8 @@ def settings_from_options(
     ):
         if value is not None:
             r.integer(value, key, low)
-    if time_limit is not None and not time_limit >= 0:
-        raise r.error("--time-limit", f"got {time_limit}", "seconds >= 0 (0: no limit)")
+    if time_limit_s is not None and not time_limit_s > 0:  # (not >: NaN too)
+        raise r.error("--time-limit", f"got {time_limit_s}", "seconds > 0 (0: no limit)")
     parsed = tuple(parse_design_option(case, text) for text in design)
     names = [d.name for d in parsed]
     twice = sorted({n for n in names if names.count(n) > 1})
@@ -243,7 +245,7 @@ def settings_from_options(
         max_evals=max_evals,
         seed=seed,
         method=None if method is None else _method(r, method, "--method"),
-        time_limit=time_limit,
+        time_limit_s=time_limit_s,
         jit=jit,
     )
 

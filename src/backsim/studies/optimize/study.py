@@ -9,12 +9,14 @@ study run again into the folder goes on from it.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from backsim import interrupts
+from backsim.errors import BacksimWarning
 from backsim.io import OutputFolder
 from backsim.studies.case import Case, Reader
 from backsim.studies.optimize.journal import JOURNAL, kept_in_words
@@ -23,13 +25,13 @@ from backsim.studies.optimize.outputs import OPTIMUM, parse_pareto, write_output
 from backsim.studies.optimize.search import optimize
 from backsim.studies.optimize.settings import Settings, settings_from_options
 from backsim.studies.parallel import default_workers
-from backsim.studies.study import StudyType, register
+from backsim.studies.study import ProgressCallback, StudyType, register
 
-__all__ = ["OptimizeOutcome", "OptimizePlan", "OptimizeStudy"]
+__all__ = ["OPTIMIZE", "OptimizeOutcome", "OptimizeSettings", "OptimizeStudy"]
 
 
 @dataclass(frozen=True)
-class OptimizePlan:
+class OptimizeSettings:
     """The settings of an optimize study: the ``problem`` (and its search), the worker
     processes (``workers``) and the Pareto front to write (a design parameter, maximize
     it?; None: none)."""
@@ -47,56 +49,70 @@ class OptimizeOutcome:
     pareto: tuple[str, bool] | None = None
 
 
-class OptimizeStudy(StudyType[OptimizePlan, OptimizeOutcome]):
+class OptimizeStudy(StudyType[OptimizeSettings, OptimizeOutcome]):
     """Constrained sizing (see :mod:`backsim.studies.optimize`).
 
     The overrides of :meth:`read_settings` (and of :meth:`run`) are the options as the
     command line writes them: ``design`` (``NAME=LOW:HIGH`` texts), ``objective``,
     ``constraints`` (texts), ``variant``, ``starts``, ``max_evals``, ``seed``,
-    ``method``, ``time_limit`` [s], ``jit`` (None: automatic), ``workers`` (None: all
-    cores) and ``pareto`` (``NAME`` or ``NAME:max``). ``progress`` gets a line per
-    finished local search.
+    ``method``, ``time_limit_s`` [s] (None: none), ``jit`` (None: automatic), ``workers`` (None: all
+    cores) and ``pareto`` (``NAME`` or ``NAME:max``). The ``progress`` of :meth:`run`
+    gets a line of text per finished local search.
     """
 
     name = "optimize"
     marker = OPTIMUM
 
-    def __init__(self, progress: Callable[[str], None] | None = None) -> None:
-        self.progress = progress
-
     def read_settings(
         self, case: Case, table: Mapping[str, Any], overrides: Mapping[str, Any]
-    ) -> OptimizePlan:
+    ) -> OptimizeSettings:
         options = dict(overrides)
         workers = options.pop("workers", None)
         pareto = options.pop("pareto", None)
         if workers is not None:
             Reader(case.path).integer(workers, "--workers", 1)
         problem = settings_from_options(case, table, **options)
-        return OptimizePlan(
+        return OptimizeSettings(
             problem=problem,
             workers=default_workers() if workers is None else workers,
             pareto=parse_pareto(case, problem, pareto) if pareto else None,
         )
 
-    def compute(self, case: Case, settings: OptimizePlan, folder: OutputFolder) -> OptimizeOutcome:
+    def compute(
+        self,
+        case: Case,
+        settings: OptimizeSettings,
+        folder: OutputFolder,
+        *,
+        progress: ProgressCallback | None = None,
+    ) -> OptimizeOutcome:
+        """The multi-start search (:func:`~backsim.studies.optimize.search.optimize`);
+        a stop says what the journal kept. Its notes are given as warnings
+        (:class:`~backsim.errors.BacksimWarning`), each once."""
         journal = folder.final(JOURNAL)  # written as the search goes, not staged
         try:
             opt = optimize(
                 case,
                 settings.problem,
                 workers=settings.workers,
-                progress=self.progress,
+                progress=progress,
                 journal=journal,
             )
         except KeyboardInterrupt as err:  # Ctrl-C, SIGTERM: say what is kept
             raise interrupts.as_interrupted(
                 err, kept_in_words(case, settings.problem, journal)
             ) from None
+        # The notes of the builds and runs, in every process, come back as texts (the
+        # journal keeps them so): handed up as warnings, as compare and sweep do.
+        for text in opt.notes:
+            warnings.warn(text, BacksimWarning, stacklevel=2)
         return OptimizeOutcome(opt, settings.pareto)
 
     def write(self, outcome: OptimizeOutcome, folder: OutputFolder, *, figures: bool) -> list[Path]:
+        """The files of :func:`~backsim.studies.optimize.outputs.write_outputs`."""
         return write_outputs(outcome.optimum, folder, pareto=outcome.pareto, figures=figures)
 
 
-register(OptimizeStudy())
+#: The registered ``optimize`` study (``backsim optimize``).
+OPTIMIZE = OptimizeStudy()
+register(OPTIMIZE)

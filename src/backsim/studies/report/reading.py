@@ -398,6 +398,17 @@ def read_folder(folder: str | Path) -> FolderContents:
     order = list(runs)
     series.sort(key=lambda s: (order.index(s.run) if s.run in order else len(order), s.run))
     if not (runs or series or sweep is not None or pareto is not None):
+        partial = sorted(folder.glob("*/partial_timeseries.csv"))
+        if partial:
+            # A run or compare that failed or was stopped: no summary, only what it kept.
+            raise FolderError(
+                folder,
+                "holds only the partial results of a run that failed or was stopped ("
+                + ", ".join(str(p.relative_to(folder)) for p in partial[:3])
+                + "): there is no summary to report",
+                "the folder of a complete run; the partial time series is a CSV file to "
+                "open directly, and the command's message said why the run stopped",
+            )
         raise FolderError(
             folder, f"no {KNOWN_FILES}: not an output folder of backsim", FOLDER_EXPECTED
         )

@@ -1,7 +1,8 @@
 """The page's HTML tables and how numbers are written in them.
 
 Every value from the folder is escaped (:func:`escape`) before it enters the page: a
-hand-edited JSON file cannot inject markup. Energies are written with one decimal
+hand-edited JSON file cannot inject markup. Numbers are written by
+:mod:`backsim.formatting`, as on the command line: energies with one decimal
 (:func:`fixed`), parameters and limits with five significant digits
 (:func:`significant`); a missing or non-finite value is ``-``.
 """
@@ -13,6 +14,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from backsim import formatting
 from backsim.studies.report.presentation import (
     shown_unit,
     sweep_columns,
@@ -38,24 +40,23 @@ def escape(value: Any) -> str:
     return html.escape(str(value))
 
 
+def _is_number(value: Any) -> bool:
+    """Whether a value read from the folder is a number (a bool is not)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def fixed(value: Any, digits: int = 1) -> str:
-    """A number with ``digits`` decimals; ``-`` for None or a non-finite number, other
-    values escaped as they are."""
-    if value is None or isinstance(value, bool) or not isinstance(value, (int, float)):
-        return "-" if value is None else escape(value)
-    if not math.isfinite(value):
-        return "-"
-    return f"{value:.{digits}f}"
+    """A number with ``digits`` decimals (:func:`backsim.formatting.fixed`): ``-`` for
+    None or a non-finite number, other values escaped as they are."""
+    if value is not None and not _is_number(value):
+        return escape(value)
+    return formatting.fixed(value, digits)
 
 
 def significant(value: Any) -> str:
-    """A number with five significant digits (an exponent below 1e-3 or from 1e6 on);
+    """A number with five significant digits (:func:`backsim.formatting.significant`);
     ``-`` for anything that is not a finite number."""
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-        return "-"
-    if value == 0:
-        return "0"
-    return f"{value:.5g}" if 1e-3 <= abs(value) < 1e6 else f"{value:.4e}"
+    return formatting.significant(value if _is_number(value) else None)
 
 
 def _scaled(value: Any, factor: float) -> Any:
@@ -101,8 +102,7 @@ def violations_table(c: FolderContents) -> str:
     for name, d in c.runs.items():
         for v in d.get("violations", []):
             unit, factor = shown_unit(c, v.get("variable", ""), v.get("unit", ""))
-            unit_text = "" if unit in ("", "1") else f" {escape(unit)}"
-            limit = significant(_scaled(v.get("limit"), factor)) + unit_text
+            limit = formatting.with_unit(significant(_scaled(v.get("limit"), factor)), escape(unit))
             if v.get("limit_parameter"):
                 limit += f" ({escape(v['limit_parameter'])})"
             rows.append(
@@ -113,7 +113,9 @@ def violations_table(c: FolderContents) -> str:
                     limit,
                     fixed(v.get("t_start_s"), 4),
                     fixed(v.get("t_end_s"), 4),
-                    significant(_scaled(v.get("extreme"), factor)) + unit_text,
+                    formatting.with_unit(
+                        significant(_scaled(v.get("extreme"), factor)), escape(unit)
+                    ),
                     fixed(v.get("t_extreme_s"), 4),
                     escape(", ".join(v.get("phases", [])) or "-"),
                     escape(v.get("label", "")),

@@ -16,9 +16,9 @@ units], ``ok``/``refused``/``feasible``/``error``, energies in total and per pha
 losses by kind, peaks, the number of violations and the worst excess per bound,
 ``simulate_s``. A ``refused`` variant was not run: a parameter is outside its domain (a
 mass that is not > 0); it is not counted as failed. The files of the output folder
-(the manifest ``sweep.json``, the parts ``sweep.parts/``, the table ``sweep.parquet``,
-the solvers' log ``sweep.log`` and the lock ``sweep.lock``) and how an interrupted sweep
-resumes: :mod:`backsim.studies.sweep.files`.
+(the manifest ``sweep.json``, the parts ``sweep.parts/``, the table ``sweep.parquet``
+and the solvers' log ``sweep.log``; the folder is locked like every output folder) and
+how an interrupted sweep resumes: :mod:`backsim.studies.sweep.files`.
 
 Parallel runs: ``workers=N`` processes (each builds the simulator once, in its
 initializer; they end with the sweep's process, even one killed with SIGKILL) or a
@@ -65,8 +65,8 @@ from backsim.studies.sweep.design import (
     variant_id,
 )
 from backsim.studies.sweep.evaluate import ChunkOutcome, Task, run_chunk
-from backsim.studies.sweep.files import LOCK, LOG, MANIFEST, PARTS, TABLE, load_table
-from backsim.studies.sweep.progress import Progress, ProgressBar
+from backsim.studies.sweep.files import LOG, MANIFEST, PARTS, TABLE, load_table
+from backsim.studies.sweep.progress import Progress
 from backsim.studies.sweep.study import (
     SWEEP,
     SweepInterrupted,
@@ -77,7 +77,6 @@ from backsim.studies.sweep.study import (
 )
 
 __all__ = [
-    "LOCK",
     "LOG",
     "MANIFEST",
     "MAX_VARIANTS",
@@ -88,7 +87,6 @@ __all__ = [
     "ChunkOutcome",
     "Design",
     "Progress",
-    "ProgressBar",
     "Range",
     "SweepInterrupted",
     "SweepOutcome",

@@ -16,7 +16,6 @@ file and the key (``study.sweep.KEY``) or option (``--param``).
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import math
 from collections.abc import Mapping, Sequence
@@ -25,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from backsim.errors import did_you_mean
 from backsim.model.variables import Domain
 from backsim.studies.case import Case, CaseError, Reader, parameter_value, text_number
 from backsim.studies.sampling import SAMPLE_METHODS, full_factorial, unit_samples
@@ -72,10 +72,10 @@ class Range:
 
     def grid(self) -> np.ndarray:
         """The ``levels`` values of a grid, equally spaced from low to high [unit].
-        Raises ValueError for a range without levels (:func:`check_design` refuses
-        such a grid first)."""
+        A range without levels is a mistake of the caller: :func:`check_design`
+        refuses such a grid first."""
         if self.levels is None:
-            raise ValueError(f"{self.name}: a grid needs the number of levels")
+            raise AssertionError(f"{self.name}: a grid needs the number of levels")
         if self.levels == 1:
             return np.array([self.low])
         return np.linspace(self.low, self.high, self.levels)
@@ -198,8 +198,7 @@ def _range(
     where = f"{text!r}: " if text else ""
     params = case.model.parameters
     if name not in params:
-        close = difflib.get_close_matches(name, list(params), n=3, cutoff=0.6)
-        hint = f"; did you mean {' or '.join(close)}?" if close else ""
+        hint = did_you_mean(name, params)
         raise CaseError(
             case.path,
             key,

@@ -5,33 +5,33 @@ to build: the case file, its hash, the base parameters, the build and time-limit
 options) and chunks of variants; :func:`run_chunk` evaluates a chunk on the worker's
 simulator and returns a :class:`ChunkOutcome`, the rows and their units.
 
-The simulator is built once per process and task, on first use, and kept in a
-module-level cache: CasADi functions cannot be pickled, so each worker process builds
-its own, and a Dask worker, which lives on across tasks and sweeps, keeps it for every
-later chunk. A row holds the varied parameters, ``ok``/``refused``/``feasible``/
-``error``, the energies in total and per phase [the case's energy unit], losses by kind,
-peaks, the worst excess per bound and ``simulate_s`` [s]. A variant whose simulation
-fails, or runs past the time limit, is a row with its error; a variant with a parameter
-outside its domain is *refused*: not run, and not counted as failed.
+The simulator is built once per process and task, on first use, and kept for every
+later chunk (:mod:`backsim.studies.simulators`). A row holds the varied parameters,
+``ok``/``refused``/``feasible``/``error``, the energies in total and per phase [the
+case's energy unit], losses by kind, peaks, the worst excess per bound and
+``simulate_s`` [s]. A variant whose simulation fails, or runs past the time limit, is a
+row with its error; a variant with a parameter outside its domain is *refused*: not
+run, and not counted as failed.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import socket
-import threading
 import time
-import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from backsim.simulate import Simulator
 from backsim.simulate.errors import ParameterDomainError, SimulationError
 from backsim.studies.case import Case, CaseError, Variant, load_case
 from backsim.studies.parallel import send_stderr_to, stderr_to
+from backsim.studies.simulators import BuiltSimulator, Note, cached_simulator
 from backsim.studies.sweep.design import SweepVariant
 
 __all__ = ["ChunkOutcome", "Task", "file_sha256", "init_worker", "run_chunk", "worker_name"]
@@ -62,15 +62,17 @@ class Task:
 @dataclass(frozen=True)
 class ChunkOutcome:
     """Rows of one chunk of variants and the column units; ``notes``: the build's
-    warnings as (category, text), sent once per process; ``setup_error``: the message
-    if the worker could not load the case or build the model (then no rows);
-    ``worker``: which process (``host:pid``)."""
+    warnings as (category, text), sent with every chunk (the caller shows each once);
+    ``setup_error``: the message if the worker could not load the case or build the
+    model (then no rows); ``worker``: which process (``host:pid``); ``compiled_code``:
+    whether its simulator runs compiled C code (None: no simulator)."""
 
     rows: tuple[dict[str, Any], ...]
     units: Mapping[str, str]
-    notes: tuple[tuple[type[Warning], str], ...] = ()
+    notes: tuple[Note, ...] = ()
     setup_error: str = ""
     worker: str = ""
+    compiled_code: bool | None = None
 
 
 def file_sha256(path: str | Path) -> str:
@@ -86,61 +88,21 @@ def worker_name() -> str:
 # -- the worker's simulator ----------------------------------------------------------------
 
 
-@dataclass(eq=False)
-class _WorkerState:
-    """A worker process's built simulator for one task (mutable: notes are sent once);
-    ``error``: why it could not be built (then ``case`` and ``sim`` are None)."""
-
-    case: Case | None
-    sim: Any
-    aliases: Any
-    build_s: float
-    notes: tuple[tuple[type[Warning], str], ...]
-    error: str = ""
-    lock: threading.Lock = field(default_factory=threading.Lock)
+def _simulator(task: Task) -> BuiltSimulator:
+    """The simulator of ``task`` in this process, built on first use
+    (:func:`backsim.studies.simulators.cached_simulator`)."""
+    return cached_simulator(task.key, lambda: _build(task))
 
 
-#: Built simulators of THIS process, by :attr:`Task.key`. A dict in the module is the one
-#: place that outlives a task in both kinds of worker (a pool's process, a Dask worker);
-#: it holds a few entries at most.
-_CACHE: dict[tuple[str, str, bool | None, float | None], _WorkerState] = {}
-_CACHE_SIZE = 4
-_CACHE_LOCK = threading.Lock()
-
-
-def _worker_state(task: Task) -> _WorkerState:
-    """The simulator of ``task`` in this process, built on first use."""
-    with _CACHE_LOCK:
-        state = _CACHE.get(task.key)
-        if state is None:
-            state = _build(task)
-            while len(_CACHE) >= _CACHE_SIZE:
-                _CACHE.pop(next(iter(_CACHE)))
-            _CACHE[task.key] = state
-        return state
-
-
-def _build(task: Task) -> _WorkerState:
-    # Looked up at call time (not imported at the top): the variant runner pulls in the
-    # simulator, and a test counts the builds by replacing build_simulator.
+def _build(task: Task) -> tuple[Case, Simulator]:
+    # Looked up at call time (not imported at the top): a test counts the builds by
+    # replacing build_simulator.
     from backsim.studies import evaluate as variant_runs
-    from backsim.studies.limits import Aliases
 
-    try:
-        if file_sha256(task.case_path) != task.case_sha256:
-            raise CaseError(
-                task.case_path, "", "has changed since the sweep started", "the same file"
-            )
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            case = load_case(task.case_path)
-            sim = variant_runs.build_simulator(case, jit=task.jit, max_wall_s=task.time_limit_s)
-        notes = tuple(dict.fromkeys((w.category, str(w.message)) for w in caught))
-        aliases = Aliases.of_flat(sim.compiled.sorted.model.flat)
-        return _WorkerState(case, sim, aliases, float(sim.build_s), notes)
-    except Exception as err:  # a CaseError, BuildError, a failed jit compilation, ...
-        # Sent back as the chunk's setup error: the sweep's process reports it once.
-        return _WorkerState(None, None, None, 0.0, (), error=f"{type(err).__name__}: {err}")
+    if file_sha256(task.case_path) != task.case_sha256:
+        raise CaseError(task.case_path, "", "has changed since the sweep started", "the same file")
+    case = load_case(task.case_path)
+    return case, variant_runs.build_simulator(case, jit=task.jit, max_wall_s=task.time_limit_s)
 
 
 def init_worker(task: Task) -> None:
@@ -149,7 +111,8 @@ def init_worker(task: Task) -> None:
     ``task.log`` for good, and the simulator is built once, right away."""
     if task.log:
         send_stderr_to(task.log)
-    _worker_state(task)
+    with contextlib.suppress(Exception):  # kept in the cache: the first chunk reports it
+        _simulator(task)
 
 
 # -- rows ----------------------------------------------------------------------------------
@@ -158,15 +121,19 @@ def init_worker(task: Task) -> None:
 def run_chunk(task: Task, chunk: Sequence[SweepVariant]) -> ChunkOutcome:
     """Evaluate ``chunk`` on this process's simulator of ``task`` (built on first use):
     one row per variant, in order."""
-    state = _worker_state(task)
-    if state.error:
-        return ChunkOutcome((), {}, setup_error=state.error, worker=worker_name())
+    try:
+        built = _simulator(task)
+    except Exception as err:  # a CaseError, BuildError, a failed jit compilation, ...
+        # Sent back as the chunk's setup error: the sweep's process reports it once.
+        error = f"{type(err).__name__}: {err}"
+        return ChunkOutcome((), {}, setup_error=error, worker=worker_name())
     # One simulator, one run at a time (the threads of a Dask worker share it).
-    with state.lock, stderr_to(task.log):
-        notes, state.notes = state.notes, ()
+    with built.lock, stderr_to(task.log):
         units: dict[str, str] = {}
-        rows = tuple(_evaluate(state, task, v, units) for v in chunk)
-    return ChunkOutcome(rows, units, notes, worker=worker_name())
+        rows = tuple(_evaluate(built, task, v, units) for v in chunk)
+    return ChunkOutcome(
+        rows, units, built.notes, worker=worker_name(), compiled_code=built.sim.compiled_code
+    )
 
 
 def _failed_row(error: str, failed_at_s: float, tic: float, *, refused: bool) -> dict[str, Any]:
@@ -184,14 +151,13 @@ def _failed_row(error: str, failed_at_s: float, tic: float, *, refused: bool) ->
 
 
 def _evaluate(
-    state: _WorkerState, task: Task, sv: SweepVariant, units: dict[str, str]
+    built: BuiltSimulator, task: Task, sv: SweepVariant, units: dict[str, str]
 ) -> dict[str, Any]:
     """One variant's row: backward simulation and analysis; a failure is a row too, and
     so is a variant refused before it runs (a parameter outside its domain)."""
     from backsim.studies.evaluate import analyse
 
-    case = state.case
-    assert case is not None  # a state without a case has an error: no rows
+    case = built.case
     params = dict(task.base)
     params.update(sv.values)
     row: dict[str, Any] = {"variant_id": sv.id, "index": sv.index, **sv.values}
@@ -200,7 +166,7 @@ def _evaluate(
     tic = time.perf_counter()
     nan = float("nan")
     try:
-        state.sim.check_parameter_domains(params)
+        built.sim.check_parameter_domains(params)
     except ParameterDomainError as err:
         # Nonsense physics (m <= 0) is the design's fault, not the solver's: not run.
         row.update(_failed_row(" ".join(str(err).split()), nan, tic, refused=True))
@@ -208,9 +174,9 @@ def _evaluate(
     try:
         # A run past the time limit is stopped by the simulator (max_wall_s): a
         # SimulationError like any other failure, with the results up to the stop.
-        result = state.sim.run(params)
+        result = built.sim.run(params)
         variant = Variant(sv.id, sv.id, MappingProxyType(params), tuple(sv.values))
-        run = analyse(case, variant, result, state.build_s, state.aliases)
+        run = analyse(case, variant, result, built.build_s, built.aliases)
     except (SimulationError, ArithmeticError, ValueError, RuntimeError) as err:
         # RuntimeError: a CasADi/SUNDIALS failure that the simulator did not translate.
         kind = "" if isinstance(err, SimulationError) else f"{type(err).__name__}: "

@@ -10,7 +10,8 @@
 - ``DIR/sweep.parquet`` (:data:`TABLE`): the whole table, written when the sweep is
   complete; the unit of each column in its Arrow field metadata (``unit``);
 - ``DIR/sweep.log`` (:data:`LOG`): what the solvers write on stderr;
-- ``DIR/sweep.lock`` (:data:`LOCK`): held while a sweep runs there (:func:`locked`).
+- ``DIR/.backsim.lock`` (:data:`backsim.io.LOCK`): the lock of every output folder, held while a
+  sweep runs there (:func:`backsim.io.lock_folder`: one backsim command per folder).
 """
 
 from __future__ import annotations
@@ -18,21 +19,20 @@ from __future__ import annotations
 import hashlib
 import json
 import time
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from backsim import __version__
-from backsim.io import atomic_write, inside, prepare_folder
+from backsim.io import atomic_write, inside
 from backsim.studies.case import Case, CaseError
+from backsim.studies.outputs import json_text
 from backsim.studies.sweep.design import KEY_COLUMNS, STATUS_COLUMNS, Design, SweepVariant
 from backsim.studies.sweep.evaluate import ChunkOutcome, file_sha256
 
 __all__ = [
     "FORMAT",
     "IDENTITY",
-    "LOCK",
     "LOG",
     "MANIFEST",
     "PARTS",
@@ -41,7 +41,6 @@ __all__ = [
     "count_failed",
     "finished_variants",
     "load_table",
-    "locked",
     "manifest",
     "prepare",
     "update_manifest",
@@ -52,7 +51,6 @@ MANIFEST = "sweep.json"
 PARTS = "sweep.parts"
 TABLE = "sweep.parquet"
 LOG = "sweep.log"
-LOCK = "sweep.lock"
 #: The manifest's format (its ``format`` entry).
 FORMAT = "backsim-sweep/1"
 #: Manifest entries that make two sweeps the same (the rest is bookkeeping).
@@ -138,7 +136,7 @@ def update_manifest(
     data = dict(manifest, status=status, updated=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
     if done is not None:
         data.update(done=done, failed=failed)
-    text = json.dumps(data, indent=2) + "\n"
+    text = json_text(data)
 
     def write(tmp: Path) -> None:
         tmp.write_text(text, encoding="utf-8")
@@ -146,50 +144,29 @@ def update_manifest(
     atomic_write(out / MANIFEST, write)
 
 
-@contextmanager
-def locked(out: Path, case_path: str | Path) -> Iterator[None]:
-    """Hold ``out/sweep.lock`` (an advisory lock, POSIX only): one sweep per folder.
-    Creates ``out`` (:func:`backsim.io.prepare_folder`); raises a CaseError naming
-    ``--out`` while another sweep holds it."""
-    prepare_folder(out)
-    try:
-        import fcntl
-    except ImportError:  # Windows: no lock
-        yield
-        return
-    with open(out / LOCK, "a+b") as f:
-        try:
-            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise CaseError(
-                case_path,
-                "--out",
-                f"another sweep is running in {out}",
-                "to wait for it, or another --out",
-            ) from None
-        try:
-            yield
-        finally:
-            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
-
-
 # -- the parts -------------------------------------------------------------------------------
 
 
 def finished_variants(parts: Path) -> dict[str, bool]:
-    """Variant id -> ok, for the variants of the part files in the folder ``parts``.
-    An unreadable part is set aside (renamed ``*.corrupt``): its variants run again."""
+    """Variant id -> whether it failed, for the variants of the part files in the folder
+    ``parts``: a variant that ran through or was refused (not run: a parameter outside
+    its domain) did not fail. An unreadable part is set aside (renamed ``*.corrupt``):
+    its variants run again."""
     import pyarrow.parquet as pq
 
     done: dict[str, bool] = {}
     for p in sorted(parts.glob("part-*.parquet")) if parts.is_dir() else ():
         try:
-            t = pq.read_table(p, columns=["variant_id", "ok"])
+            names = pq.ParquetFile(p).schema_arrow.names
+            columns = ["variant_id", "ok", *(["refused"] if "refused" in names else [])]
+            t = pq.read_table(p, columns=columns)
         except Exception:  # whatever pyarrow says of a damaged file: it is not a part
             p.rename(p.with_suffix(".corrupt"))
             continue
-        for vid, ok in zip(t.column("variant_id").to_pylist(), t.column("ok").to_pylist()):
-            done.setdefault(vid, bool(ok))
+        ok = t.column("ok").to_pylist()
+        refused = t.column("refused").to_pylist() if "refused" in columns else [False] * len(ok)
+        for vid, ran, no in zip(t.column("variant_id").to_pylist(), ok, refused, strict=True):
+            done.setdefault(vid, not ran and not no)
     return done
 
 

@@ -4,18 +4,19 @@
 (:class:`backsim.studies.study.StudyType`, registered as ``sweep``), which reads its
 settings from the case's ``[study.sweep]`` table and the caller's options.
 
-Why a sweep does not stage its folder: :class:`backsim.io.OutputFolder` writes a study
-into a staging folder and moves it in whole at the end, discarding it on a failure or a
-stop. A sweep's results must outlive a stop: every finished chunk is a part file in
-``DIR/sweep.parts/`` the moment it arrives, an interrupted sweep (Ctrl-C, SIGTERM, a
-killed worker, even SIGKILL of the command) keeps them, and the same sweep run again
-resumes with the variants not yet done (:mod:`backsim.studies.sweep.files`). So the
-sweep keeps its own scheme: its lock ``DIR/sweep.lock`` (one sweep per folder), the
-manifest ``DIR/sweep.json`` that says which sweep the folder holds and whether it is
-complete, and ``DIR/sweep.parquet``, written atomically when every variant is done (the
-study's marker). :meth:`SweepStudy.run` therefore does not open an OutputFolder:
-:meth:`SweepStudy.compute` runs the sweep into the folder's root and
-:meth:`SweepStudy.write` only lists the files it wrote.
+Why a sweep does not stage its folder: a staged :class:`backsim.io.OutputFolder` writes
+a study into a staging folder and moves it in whole at the end, discarding it on a
+failure or a stop. A sweep's results must outlive a stop: every finished chunk is a
+part file in ``DIR/sweep.parts/`` the moment it arrives, an interrupted sweep (Ctrl-C,
+SIGTERM, a killed worker, even SIGKILL of the command) keeps them, and the same sweep
+run again resumes with the variants not yet done (:mod:`backsim.studies.sweep.files`).
+So the sweep keeps its own scheme in an unstaged folder (:meth:`SweepStudy.folder`),
+locked like every output folder (one backsim command per folder): the manifest
+``DIR/sweep.json`` that says which sweep the folder holds and whether it is complete,
+and ``DIR/sweep.parquet``, written atomically when every variant is done (the study's
+marker). :meth:`SweepStudy.compute` runs the sweep into the folder,
+:meth:`SweepStudy.write` only lists the files it wrote, and :meth:`SweepStudy.keep`
+says how many variants a stop kept.
 """
 
 from __future__ import annotations
@@ -23,15 +24,17 @@ from __future__ import annotations
 import time
 import warnings
 from collections.abc import Callable, Mapping
+from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from backsim import interrupts
 from backsim.compiler.errors import BuildError
 from backsim.errors import BacksimError
 from backsim.io import OutputFolder
 from backsim.studies.case import Case, CaseError
-from backsim.studies.study import StudyType, register
+from backsim.studies.study import ProgressCallback, StudyType, register
 from backsim.studies.sweep.backends import Backend, InProcess, choose_backend, split_chunks
 from backsim.studies.sweep.design import Design, check_design, read_design
 from backsim.studies.sweep.evaluate import Task
@@ -43,13 +46,12 @@ from backsim.studies.sweep.files import (
     consolidate,
     count_failed,
     finished_variants,
-    locked,
     manifest,
     prepare,
     update_manifest,
     write_part,
 )
-from backsim.studies.sweep.progress import Progress, ProgressBar
+from backsim.studies.sweep.progress import Progress
 
 __all__ = [
     "SWEEP",
@@ -58,6 +60,7 @@ __all__ = [
     "SweepSettings",
     "SweepStudy",
     "run_sweep",
+    "sweep_folder",
 ]
 
 
@@ -109,10 +112,16 @@ class SweepOutcome:
         return ok.loc[ok["energy_in_J"].idxmin()]
 
 
+def sweep_folder(out: str | Path) -> OutputFolder:
+    """The output folder of a sweep: locked like every output folder, not staged (the
+    parts are kept as they arrive; see the module's docstring)."""
+    return OutputFolder(Path(out), marker=TABLE, staged=False)
+
+
 def run_sweep(
     case: Case,
     design: Design,
-    out: str | Path,
+    out: str | Path | OutputFolder,
     *,
     workers: int | None = None,
     scheduler: Any = None,
@@ -121,8 +130,7 @@ def run_sweep(
     time_limit_s: float | None = None,
     solver_log: bool = True,
     restart: bool = False,
-    progress: ProgressBar | bool = True,
-    on_progress: Callable[[Progress], None] | None = None,
+    progress: Callable[[Progress], None] | None = None,
 ) -> SweepOutcome:
     """Evaluate every variant of ``design`` not yet in ``out`` and return the table.
 
@@ -131,7 +139,9 @@ def run_sweep(
     case, design
         The case and the design (checked here: :func:`check_design`).
     out
-        The output folder (see :mod:`backsim.studies.sweep.files`).
+        The output folder (see :mod:`backsim.studies.sweep.files`): a path, opened and
+        locked here (:func:`sweep_folder`), or a folder opened by the caller (the
+        study type's).
     workers
         Processes (default: all cores; 1 runs in this process).
     scheduler
@@ -150,84 +160,118 @@ def run_sweep(
         Discard earlier results in ``out``; otherwise a sweep of the same design
         resumes and a different one is refused.
     progress
-        A progress bar on stderr (True), none (False), or the one given.
-    on_progress
-        Called after each finished chunk, once its part file is written (an exception
-        it raises stops the sweep, keeping what is done).
+        Called with where the sweep stands (a :class:`Progress`): once before the
+        first chunk, after each finished chunk (once its part file is written) and,
+        with ``final`` set, at the end of a sweep that ran variants. An exception it
+        raises stops the sweep, keeping what is done.
 
     Raises
     ------
     CaseError
-        The design does not fit the case, or ``out`` holds another sweep or is busy.
+        The design does not fit the case, or ``out`` holds another sweep.
+    OutputFolderError
+        ``out`` cannot be used, or another backsim command is writing there.
     SweepInterrupted
         A worker died; the finished variants are kept.
     BuildError
         A worker could not load the case or build the model.
     """
     design = check_design(case, design)
-    out = Path(out)
-    with locked(out, case.path):
-        variants = design.variants()
-        record = manifest(case, design, variants)
-        prepare(out, record, restart)
-        parts = out / PARTS
-        wanted = {v.id for v in variants}
-        finished = {k: ok for k, ok in finished_variants(parts).items() if k in wanted}
-        pending = [v for v in variants if v.id not in finished]
-        task = Task(
-            str(Path(case.path).resolve()),
-            record["case_sha256"],
-            dict(case.variant(design.base).parameters),
-            jit=jit,
-            time_limit_s=time_limit_s,
-            log=None if scheduler is not None or not solver_log else str((out / LOG).resolve()),
+    given = isinstance(out, OutputFolder)  # opened by the caller, who commits it
+    folder = out if isinstance(out, OutputFolder) else sweep_folder(out)
+    with nullcontext(folder) if given else folder:
+        outcome = _sweep(
+            case,
+            design,
+            folder.root,
+            workers,
+            scheduler,
+            jit,
+            chunk_size,
+            time_limit_s,
+            solver_log,
+            restart,
+            progress,
         )
-        bar = ProgressBar() if progress is True else (progress or None)
-        resumed = len(finished)
-        failed = sum(not ok for ok in finished.values())
-        tic = time.perf_counter()
-        backend: Backend = InProcess()
-        snapshot = Progress(len(variants), resumed, failed, resumed, 0.0)
-        try:
-            if pending:
-                backend = choose_backend(workers, scheduler, task, case.path)
-            if bar is not None:
-                bar.update(snapshot)
-            shown: set[str] = set()
-            for outcome in backend.results(task, split_chunks(pending, chunk_size, backend.slots)):
-                if outcome.setup_error:
-                    raise BuildError(f"worker {outcome.worker}: {outcome.setup_error}")
-                for category, text in outcome.notes:
-                    if text not in shown:  # each worker sends its build's notes
-                        shown.add(text)
-                        warnings.warn(text, category, stacklevel=2)
-                write_part(parts, outcome)
-                failed += sum(not r["ok"] and not r.get("refused") for r in outcome.rows)
-                done = snapshot.done + len(outcome.rows)
-                snapshot = Progress(len(variants), done, failed, resumed, time.perf_counter() - tic)
-                if bar is not None:
-                    bar.update(snapshot)
-                if on_progress is not None:
-                    on_progress(snapshot)
-            if backend.lost:
-                raise SweepInterrupted(
-                    f"{backend.lost} chunk(s) of variants were lost with their worker; "
-                    f"{snapshot.done} of {len(variants)} variants are done and kept in {parts}: "
-                    "run the same sweep again to resume",
-                    snapshot.done,
-                    len(variants),
-                )
-        except BaseException:
-            backend.close(abort=True)
-            update_manifest(out, record, "interrupted", snapshot.done, snapshot.failed)
-            raise
-        backend.close()
-        wall = time.perf_counter() - tic
-        if bar is not None and pending:
-            bar.update(replace(snapshot, elapsed_s=wall), final=True)
-        table = consolidate(out, [v.id for v in variants], design)
-        update_manifest(out, record, "complete", len(table), count_failed(table))
-        return SweepOutcome(table, out, design, len(pending), resumed, wall, backend.slots)
+        if not given:
+            folder.commit()
+    return outcome
+
+
+def _sweep(
+    case: Case,
+    design: Design,
+    out: Path,
+    workers: int | None,
+    scheduler: Any,
+    jit: bool | None,
+    chunk_size: int | None,
+    time_limit_s: float | None,
+    solver_log: bool,
+    restart: bool,
+    progress: Callable[[Progress], None] | None,
+) -> SweepOutcome:
+    """The sweep of :func:`run_sweep` into the locked folder ``out``."""
+    variants = design.variants()
+    record = manifest(case, design, variants)
+    prepare(out, record, restart)
+    parts = out / PARTS
+    wanted = {v.id for v in variants}
+    finished = {k: failed for k, failed in finished_variants(parts).items() if k in wanted}
+    pending = [v for v in variants if v.id not in finished]
+    task = Task(
+        str(Path(case.path).resolve()),
+        record["case_sha256"],
+        dict(case.variant(design.base).parameters),
+        jit=jit,
+        time_limit_s=time_limit_s,
+        log=None if scheduler is not None or not solver_log else str((out / LOG).resolve()),
+    )
+    report = progress or (lambda _p: None)
+    resumed = len(finished)
+    failed = sum(finished.values())  # refused variants did not fail
+    tic = time.perf_counter()
+    backend: Backend = InProcess()
+    snapshot = Progress(len(variants), resumed, failed, resumed, 0.0)
+    compiled: set[bool] = set()  # what the workers ran: compiled code, the interpreter
+    try:
+        if pending:
+            backend = choose_backend(workers, scheduler, task, case.path)
+        report(snapshot)
+        for outcome in backend.results(task, split_chunks(pending, chunk_size, backend.slots)):
+            if outcome.setup_error:
+                raise BuildError(f"worker {outcome.worker}: {outcome.setup_error}")
+            for category, text in outcome.notes:  # the build's notes, with every chunk:
+                warnings.warn(text, category, stacklevel=2)  # the caller shows each once
+            write_part(parts, outcome)
+            if outcome.compiled_code is not None:
+                compiled.add(outcome.compiled_code)
+            failed += sum(not r["ok"] and not r.get("refused") for r in outcome.rows)
+            done = snapshot.done + len(outcome.rows)
+            snapshot = Progress(len(variants), done, failed, resumed, time.perf_counter() - tic)
+            report(snapshot)
+        if backend.lost:
+            raise SweepInterrupted(
+                f"{backend.lost} chunk(s) of variants were lost with their worker; "
+                f"{snapshot.done} of {len(variants)} variants are done and kept in {parts}: "
+                "run the same sweep again to resume",
+                snapshot.done,
+                len(variants),
+            )
+    except BaseException:
+        backend.close(abort=True)
+        update_manifest(out, record, "interrupted", snapshot.done, snapshot.failed)
+        raise
+    backend.close()
+    wall = time.perf_counter() - tic
+    if pending:
+        report(replace(snapshot, elapsed_s=wall, final=True))
+    table = consolidate(out, [v.id for v in variants], design)
+    # True/False where every worker of this run agreed; None where none ran or they
+    # differed (a worker without a C compiler falls back to the interpreter).
+    record = dict(record, compiled_code=compiled.pop() if len(compiled) == 1 else None)
+    update_manifest(out, record, "complete", len(table), count_failed(table))
+    return SweepOutcome(table, out, design, len(pending), resumed, wall, backend.slots)
 
 
 # -- the study type ----------------------------------------------------------------------
@@ -237,7 +281,7 @@ def run_sweep(
 class SweepSettings:
     """The settings of a sweep: its ``design`` and how it runs (the keyword arguments
     of :func:`run_sweep`: ``workers``, ``scheduler``, ``jit``, ``chunk_size``,
-    ``time_limit_s`` [s], ``restart``, ``progress``)."""
+    ``time_limit_s`` [s], ``restart``)."""
 
     design: Design
     workers: int | None = None
@@ -246,7 +290,6 @@ class SweepSettings:
     chunk_size: int | None = None
     time_limit_s: float | None = None
     restart: bool = False
-    progress: bool = True
 
 
 class SweepStudy(StudyType[SweepSettings, SweepOutcome]):
@@ -255,7 +298,9 @@ class SweepStudy(StudyType[SweepSettings, SweepOutcome]):
     Overrides (by name, None: not given): ``params``, ``method``, ``samples``,
     ``seed``, ``variant`` (the design, :func:`~backsim.studies.sweep.design.read_design`)
     and ``workers``, ``scheduler``, ``jit``, ``chunk`` (variants per task),
-    ``time_limit`` [s] (0: none), ``restart``, ``progress``.
+    ``time_limit_s`` [s] (None: none), ``restart``. The ``progress`` of :meth:`run` gets a
+    :class:`~backsim.studies.sweep.progress.Progress` before the first chunk, after
+    each chunk and at the end.
     """
 
     name = "sweep"
@@ -267,56 +312,62 @@ class SweepStudy(StudyType[SweepSettings, SweepOutcome]):
         chunk = overrides.get("chunk")
         if chunk is not None and chunk < 1:
             raise CaseError(case.path, "--chunk", f"got {chunk}", "a positive integer")
-        limit = overrides.get("time_limit")
-        if limit is not None and not limit >= 0:  # (not >=: NaN too)
-            raise CaseError(case.path, "--time-limit", f"got {limit}", "seconds >= 0 (0: none)")
+        limit = overrides.get("time_limit_s")
+        if limit is not None and not limit > 0:  # (not >: NaN too)
+            raise CaseError(case.path, "--time-limit", f"got {limit}", "seconds > 0 (0: none)")
         return SweepSettings(
             design=check_design(case, read_design(case, table, overrides)),
             workers=overrides.get("workers"),
             scheduler=overrides.get("scheduler"),
             jit=overrides.get("jit"),
             chunk_size=chunk,
-            time_limit_s=limit or None,
+            time_limit_s=limit,
             restart=bool(overrides.get("restart")),
-            progress=overrides.get("progress", True) is not False,
         )
 
-    def compute(self, case: Case, settings: SweepSettings, folder: OutputFolder) -> SweepOutcome:
-        """Run the sweep into ``folder.root`` with the sweep's own lock and files (the
-        folder is not opened: see the module's docstring)."""
+    def folder(self, out: Path) -> OutputFolder:
+        """The sweep's own folder: locked, not staged (see the module's docstring)."""
+        return sweep_folder(out)
+
+    def compute(
+        self,
+        case: Case,
+        settings: SweepSettings,
+        folder: OutputFolder,
+        *,
+        progress: ProgressCallback | None = None,
+    ) -> SweepOutcome:
+        """Run the sweep into ``folder`` (:func:`run_sweep`)."""
         return run_sweep(
             case,
             settings.design,
-            folder.root,
+            folder,
             workers=settings.workers,
             scheduler=settings.scheduler,
             jit=settings.jit,
             chunk_size=settings.chunk_size,
             time_limit_s=settings.time_limit_s,
             restart=settings.restart,
-            progress=settings.progress,
+            progress=progress,
         )
 
     def write(self, outcome: SweepOutcome, folder: OutputFolder, *, figures: bool) -> list[Path]:
         """The files the sweep wrote (it writes them as it runs; a sweep has no figures)."""
         return [folder.root / TABLE, folder.root / MANIFEST, folder.root / PARTS]
 
-    def run(
-        self,
-        case: Case,
-        out: str | Path,
-        *,
-        figures: bool = True,
-        **overrides: Any,
-    ) -> tuple[SweepOutcome, list[Path]]:
-        """Read the settings, run the sweep into folder ``out`` and list its files.
-
-        Unlike other study types the folder is not staged (see the module's docstring):
-        finished variants are in ``out`` as they arrive and survive a stop."""
-        settings = self.read_settings(case, case.studies.get(self.name, {}), overrides)
-        folder = OutputFolder(Path(out), marker=self.marker)  # a path only: never opened
-        outcome = self.compute(case, settings, folder)
-        return outcome, self.write(outcome, folder, figures=figures)
+    def keep(
+        self, error: BaseException, folder: OutputFolder, outcome: SweepOutcome | None
+    ) -> None:
+        """A stop by the user keeps every finished chunk (the parts are written as they
+        arrive): the error, an :class:`~backsim.interrupts.Interrupted`, says how many
+        variants and how to resume. (A lost worker, :class:`SweepInterrupted`, says it
+        in its message.)"""
+        if isinstance(error, KeyboardInterrupt):
+            parts = folder.root / PARTS
+            done = len(finished_variants(parts))
+            raise interrupts.as_interrupted(
+                error, f"{done} variants are kept in {parts}; run the same command again to resume"
+            )
 
 
 #: The sweep study type, registered as ``sweep``.

@@ -910,9 +910,11 @@ class Table(PiecewiseLinear):
         v_arr = _to_si(v_in, v_unit)
         if np.any(np.diff(t_arr) <= 0.0):  # cannot happen for a positive scale; be safe
             raise TableError(path, "times are not strictly increasing after unit conversion")
+        # Arrays, not tuples: a million-row table is not copied into Python floats (the
+        # fields are normalized to arrays by __post_init__ either way).
         return cls(
-            times=t_arr,
-            values=v_arr,
+            times=t_arr,  # type: ignore[arg-type]
+            values=v_arr,  # type: ignore[arg-type]
             source=str(path),
             column=v_name,
             unit=None if v_unit is None else str(v_unit_text or unit),

@@ -20,13 +20,10 @@ from typing import Any, TextIO
 from backsim.cli.options import (
     add_case_argument,
     add_figures_option,
-    add_jit_option,
-    add_out_option,
-    add_quiet_option,
-    add_time_limit_option,
+    add_simulation_options,
     add_variant_option,
     add_workers_option,
-    jit_choice,
+    simulation_overrides,
 )
 from backsim.cli.printing import notes, print_written, table
 from backsim.formatting import fixed, significant, with_unit
@@ -117,11 +114,8 @@ def register(subparsers: Any) -> None:
         "over the feasible evaluations (NAME minimized, NAME:max maximized; default: none)",
     )
     add_workers_option(p)
-    add_time_limit_option(p)
-    add_jit_option(p)
     add_figures_option(p)
-    add_out_option(p)
-    add_quiet_option(p)
+    add_simulation_options(p)
     p.set_defaults(command=command)
 
 
@@ -129,17 +123,14 @@ def overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The options of ``backsim optimize`` as the overrides of the optimize study
     (:class:`backsim.studies.optimize.OptimizeStudy`); None where an option is not given."""
     return {
+        **simulation_overrides(args),
         "design": args.design,
         "objective": args.objective,
         "constraints": args.constraint,
-        "variant": args.variant,
         "starts": args.starts,
         "max_evals": args.max_evals,
         "seed": args.seed,
         "method": args.method,
-        "time_limit_s": args.time_limit or None,  # --time-limit 0: none
-        "jit": jit_choice(args),
-        "workers": args.workers,
         "pareto": args.pareto,
     }
 

@@ -21,12 +21,14 @@ __all__ = [
     "add_jit_option",
     "add_out_option",
     "add_quiet_option",
+    "add_simulation_options",
     "add_time_limit_option",
     "add_variant_option",
     "add_workers_option",
     "folder_argument",
     "seconds_argument",
     "jit_choice",
+    "simulation_overrides",
 ]
 
 #: The folder written when ``--out`` is not given.
@@ -138,3 +140,24 @@ def add_time_limit_option(p: argparse.ArgumentParser) -> None:
         "the machine's load, while the step limit already stops hopeless designs the "
         "same way on every machine)",
     )
+
+
+def add_simulation_options(p: argparse.ArgumentParser) -> None:
+    """The options of a command that runs many simulations, after its own:
+    ``--time-limit``, ``--jit/--no-jit``, ``--quiet`` and ``--out``."""
+    add_time_limit_option(p)
+    add_jit_option(p)
+    add_quiet_option(p)
+    add_out_option(p)
+
+
+def simulation_overrides(args: argparse.Namespace) -> dict[str, object]:
+    """The settings those options and ``--variant``/``--workers`` give a study, by the
+    names the study types read: ``variant``, ``workers``, ``jit`` (None: automatic) and
+    ``time_limit_s`` [s] (None: no limit; ``--time-limit 0`` means none)."""
+    return {
+        "variant": args.variant,
+        "workers": args.workers,
+        "jit": jit_choice(args),
+        "time_limit_s": args.time_limit or None,
+    }

@@ -17,13 +17,10 @@ from typing import Any, TextIO
 from backsim import interrupts
 from backsim.cli.options import (
     add_case_argument,
-    add_jit_option,
-    add_out_option,
-    add_quiet_option,
-    add_time_limit_option,
+    add_simulation_options,
     add_variant_option,
     add_workers_option,
-    jit_choice,
+    simulation_overrides,
 )
 from backsim.cli.printing import notes
 from backsim.cli.progress import ProgressBar
@@ -100,15 +97,12 @@ def register(subparsers: Any) -> None:
         metavar="N",
         help="variants per task (default: about 4 tasks per worker, at most 8 variants)",
     )
-    add_jit_option(p)
-    add_time_limit_option(p)
     p.add_argument(
         "--restart",
         action="store_true",
         help="discard the results of an earlier sweep in DIR (default: resume it)",
     )
-    add_quiet_option(p)
-    add_out_option(p)
+    add_simulation_options(p)
     p.set_defaults(command=command)
 
 
@@ -116,16 +110,13 @@ def overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The options of ``backsim sweep`` as the overrides of the sweep study
     (:class:`backsim.studies.sweep.SweepStudy`); None where an option is not given."""
     return {
+        **simulation_overrides(args),
         "params": args.param,
         "method": args.method,
         "samples": args.samples,
         "seed": args.seed,
-        "variant": args.variant,
-        "workers": args.workers,
         "scheduler": args.scheduler,
-        "jit": jit_choice(args),
         "chunk": args.chunk,
-        "time_limit_s": args.time_limit or None,  # --time-limit 0: none
         "restart": args.restart,
     }
 

@@ -75,7 +75,7 @@ def in_unit(value: Amount, unit: str, what: str) -> float:
     Returns
     -------
     float
-        The value in ``unit``, finite.
+        The value converted to ``unit`` (finite), as :func:`backsim.units.to_unit` reads it.
 
     Raises
     ------

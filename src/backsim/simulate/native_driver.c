@@ -102,13 +102,18 @@ static int bs_finite(const double *v, int n) {
   return 1;
 }
 
-static int bs_residual_cb(sunrealtype t, N_Vector yy, N_Vector yp, N_Vector rr, void *data) {
-  bs_handle *h = (bs_handle *)data;
-  double tt = t;
-  h->arg[0] = &tt;
+/* The inputs every model function takes first: t, y, y' and the parameters. */
+static void bs_point(bs_handle *h, const double *tt, N_Vector yy, N_Vector yp) {
+  h->arg[0] = tt;
   h->arg[1] = N_VGetArrayPointer(yy);
   h->arg[2] = N_VGetArrayPointer(yp);
   h->arg[3] = h->p;
+}
+
+static int bs_residual_cb(sunrealtype t, N_Vector yy, N_Vector yp, N_Vector rr, void *data) {
+  bs_handle *h = (bs_handle *)data;
+  double tt = t;
+  bs_point(h, &tt, yy, yp);
   h->res[0] = N_VGetArrayPointer(rr);
   if (backsim_residual(h->arg, h->res, h->iw, h->w, 0)) return -1;
   return bs_finite(h->res[0], h->n) ? 0 : 1; /* 1: recoverable, IDA cuts the step */
@@ -131,10 +136,7 @@ static int bs_jacobian_cb(sunrealtype t, sunrealtype cj, N_Vector yy, N_Vector y
 static int bs_roots_cb(sunrealtype t, N_Vector yy, N_Vector yp, sunrealtype *g, void *data) {
   bs_handle *h = (bs_handle *)data;
   double tt = t;
-  h->arg[0] = &tt;
-  h->arg[1] = N_VGetArrayPointer(yy);
-  h->arg[2] = N_VGetArrayPointer(yp);
-  h->arg[3] = h->p;
+  bs_point(h, &tt, yy, yp);
   h->arg[4] = h->bounds;
   h->res[0] = g;
   return backsim_roots(h->arg, h->res, h->iw, h->w, 0) ? -1 : 0;

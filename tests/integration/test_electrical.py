@@ -12,7 +12,11 @@ from backsim.library.electrical import (
     Capacitor,
     CurrentSensor,
     CurrentSource,
+    DCLink,
+    ElectricalEnergyMeter,
     Ground,
+    IdealDiode,
+    IdealSwitch,
     Inductor,
     PowerSensor,
     Resistor,
@@ -20,7 +24,7 @@ from backsim.library.electrical import (
     VoltageSource,
 )
 from backsim.library.energy import EnergyMeter
-from backsim.library.signals import Constant, Filter, PiecewiseLinear
+from backsim.library.signals import Constant, Filter, PiecewiseLinear, Sine, Step, Sum
 from backsim.model import Component, ModelError
 
 U, R, L, C = 12.0, 2.0, 0.05, 0.01
@@ -207,5 +211,177 @@ def test_backward_rl_source_voltage_for_a_prescribed_current(output_step):
     "make", [lambda: Resistor("R", -1.0), lambda: Inductor("L", 0.0), lambda: Capacitor("C", -1e-6)]
 )
 def test_non_positive_parameters_are_refused(make):
+    with pytest.raises(ModelError):
+        make()
+
+
+RON, GOFF = 0.01, 1e-4
+
+
+class HalfWaveRectifier(Component):
+    """Sine source -- ideal diode -- resistor -- ground."""
+
+    def __init__(self):
+        super().__init__("rectifier")
+        self.ground = self.add(Ground("ground"))
+        self.source = self.add(VoltageSource("source"))
+        self.D = self.add(IdealDiode("D", Ron=RON, Goff=GOFF))
+        self.R = self.add(Resistor("R", R))
+        self.connect(self.ground.p, self.source.n)
+        self.connect(self.source.p, self.D.p)
+        self.connect(self.D.n, self.R.p)
+        self.connect(self.R.n, self.ground.p)
+
+
+def test_ideal_diode_half_wave_rectifier():
+    model = bs.Model(HalfWaveRectifier()).prescribe("source.v", Sine(U, 50.0))
+    res = bs.build(model, 0.05, output_step=1e-4, rtol=1e-10, atol=1e-12).run()
+    v = U * np.sin(2 * math.pi * 50.0 * res.time)
+    # Forward: i = v/(R + Ron); reverse: the leakage i = v*Goff/(1 + R*Goff).
+    i = np.where(v > 0, v / (R + RON), v * GOFF / (1 + R * GOFF))
+    # atol: at the events (zero crossings, located to ~1e-9 s) v is ~1e-7 V and either
+    # branch may hold; the reverse leakage (~1e-3 A) is still resolved to 1e-4.
+    np.testing.assert_allclose(res["R.i"], i, rtol=1e-8, atol=1e-7)
+    np.testing.assert_allclose(res["D.i"], i, rtol=1e-8, atol=1e-7)
+    assert res["R.i"].min() == pytest.approx(-U * GOFF / (1 + R * GOFF), rel=1e-6)
+    np.testing.assert_allclose(res["D.P_loss"], res["D.v"] * i, rtol=1e-8, atol=1e-12)
+    assert res["D.P_loss"].min() >= 0.0
+
+
+T_OPEN, T_CLOSE, T_END = 0.1, 0.1002, 0.25
+
+
+class SwitchedRL(Component):
+    """Source -- ideal switch -- resistor -- inductor -- ground."""
+
+    def __init__(self):
+        super().__init__("switched")
+        self.ground = self.add(Ground("ground"))
+        self.source = self.add(VoltageSource("source"))
+        self.S = self.add(IdealSwitch("S", Ron=RON, Goff=GOFF))
+        self.R = self.add(Resistor("R", R))
+        self.L = self.add(Inductor("L", L, fixed=True))
+        self.connect(self.ground.p, self.source.n)
+        self.connect(self.source.p, self.S.p)
+        self.connect(self.S.n, self.R.p)
+        self.connect(self.R.n, self.L.p)
+        self.connect(self.L.n, self.ground.p)
+
+
+def switched_rl_current(t: np.ndarray) -> np.ndarray:
+    """Closed on [0, T_OPEN), open on [T_OPEN, T_CLOSE), closed again: after each switch
+    the current relaxes exponentially from where it was to U/(R + R_switch)."""
+    out = np.empty_like(t)
+    i0, t0 = 0.0, 0.0
+    for t_end, r_switch in ((T_OPEN, RON), (T_CLOSE, 1 / GOFF), (math.inf, RON)):
+        r_total = R + r_switch
+        i_inf = U / r_total
+        seg = (t >= t0) & (t < t_end)
+        out[seg] = i_inf + (i0 - i_inf) * np.exp(-r_total * (t[seg] - t0) / L)
+        if math.isfinite(t_end):
+            i0 = i_inf + (i0 - i_inf) * math.exp(-r_total * (t_end - t0) / L)
+        t0 = t_end
+    return out
+
+
+def test_ideal_switch_opens_and_closes_an_rl_circuit():
+    control = Sum(Step(-1.0, T_OPEN, offset=1.0), Step(1.0, T_CLOSE))
+    model = (
+        bs.Model(SwitchedRL()).prescribe("source.v", Constant(U)).prescribe("S.control", control)
+    )
+    res = bs.build(model, T_END, output_step=1e-5, rtol=1e-10, atol=1e-12).run()
+    i = switched_rl_current(res.time)
+    np.testing.assert_allclose(res["L.i"], i, rtol=1e-6, atol=1e-8)
+    # Open, the switch takes nearly the whole source voltage plus the inductor's kick.
+    opened = (res.time > T_OPEN + 1e-5) & (res.time < T_CLOSE)
+    np.testing.assert_allclose(res["S.v"][opened], res["L.i"][opened] / GOFF, rtol=1e-6)
+
+
+V_START, V_END, EMF = 12.0, 4.0, 8.0
+
+
+class SourceIntoEMF(Component):
+    """Source -- energy meter -- resistor -- counter-EMF (a second source) -- ground:
+    the source drives the resistor while its voltage is above the EMF, then takes
+    energy back."""
+
+    def __init__(self):
+        super().__init__("metered")
+        self.ground = self.add(Ground("ground"))
+        self.source = self.add(VoltageSource("source"))
+        self.meter = self.add(ElectricalEnergyMeter("meter", nominal=10.0))
+        self.R = self.add(Resistor("R", R))
+        self.emf = self.add(VoltageSource("emf"))
+        self.connect(self.ground.p, self.source.n)
+        self.connect(self.source.p, self.meter.pc)
+        self.connect(self.source.p, self.meter.pv)
+        self.connect(self.meter.nv, self.ground.p)
+        self.connect(self.meter.nc, self.R.p)
+        self.connect(self.R.n, self.emf.p)
+        self.connect(self.emf.n, self.ground.p)
+
+
+def test_electrical_energy_meter_books_drawn_regenerated_and_net_energy():
+    T = 1.0
+    ramp = PiecewiseLinear((0.0, T), (V_START, V_END))
+    model = bs.Model(SourceIntoEMF()).prescribe("source.v", ramp).prescribe("emf.v", Constant(EMF))
+    res = bs.build(model, T, output_step=1e-3, rtol=1e-11, atol=1e-12).run()
+    # P = v*(v - EMF)/R with v = V_START + (V_END - V_START)*t/T: integrate over v.
+    dv_dt = (V_END - V_START) / T
+
+    def energy(v_from: float, v_to: float) -> float:
+        def F(v: float) -> float:
+            return v**3 / 3 - EMF * v**2 / 2
+
+        return (F(v_to) - F(v_from)) / (R * dv_dt)
+
+    drawn = energy(V_START, EMF)
+    regen = -energy(EMF, V_END)
+    assert drawn == pytest.approx(16 / 3) and regen == pytest.approx(8 / 3)
+    assert res["meter.drawn.E"][-1] == pytest.approx(drawn, rel=1e-8)
+    assert res["meter.regen.E"][-1] == pytest.approx(regen, rel=1e-8)
+    assert res["meter.net.E"][-1] == pytest.approx(drawn - regen, rel=1e-8)
+    v = V_START + dv_dt * res.time
+    np.testing.assert_allclose(res["meter.P"], v * (v - EMF) / R, rtol=1e-9, atol=1e-9)
+
+
+class LinkWithLoad(Component):
+    """DC link feeding a current source (a drive that draws, then regenerates)."""
+
+    def __init__(self):
+        super().__init__("link")
+        self.ground = self.add(Ground("ground"))
+        self.link = self.add(DCLink("dc", U_dc=48.0, R_brake=10.0))
+        self.load = self.add(CurrentSource("load"))
+        self.connect(self.ground.p, self.link.n)
+        self.connect(self.link.p, self.load.p)
+        self.connect(self.load.n, self.ground.p)
+
+
+def test_dc_link_dissipates_regenerated_energy_in_the_braking_resistor():
+    # The load current p -> n: 3 A drawn, then 2 A sent back from t = 0.5 s.
+    model = bs.Model(LinkWithLoad()).prescribe("load.i", Step(-5.0, 0.5, offset=3.0))
+    res = bs.build(model, 1.0, output_step=0.25).run()
+    np.testing.assert_allclose(res["dc.v"], 48.0, rtol=1e-12)
+    # The grid holds t = 0.5 s twice, before and after the step.
+    drawing = res.time < 0.5
+    drawing[np.flatnonzero(res.time == 0.5)[0]] = True
+    np.testing.assert_allclose(res["load.i"], np.where(drawing, 3.0, -2.0), atol=1e-12)
+    np.testing.assert_allclose(res["dc.i_supply"], np.where(drawing, 3.0, 0.0), atol=1e-9)
+    np.testing.assert_allclose(res["dc.i_brake"], np.where(drawing, 0.0, 2.0), atol=1e-9)
+    np.testing.assert_allclose(res["dc.P_brake"], 48.0 * res["dc.i_brake"], atol=1e-9)
+    np.testing.assert_allclose(res["dc.d_brake"], 10.0 * res["dc.i_brake"] / 48.0, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: IdealDiode("D", Ron=0.0),
+        lambda: IdealSwitch("S", Goff=-1.0),
+        lambda: IdealDiode("D", Ron=10.0, Goff=0.2),
+        lambda: DCLink("dc", U_dc=0.0, R_brake=1.0),
+    ],
+)
+def test_switching_elements_refuse_impossible_parameters(make):
     with pytest.raises(ModelError):
         make()

@@ -8,16 +8,20 @@ import numpy as np
 import pytest
 
 import backsim as bs
-from backsim.library.mechanics import Mass
+from backsim.library.mechanics import LoadForce, Mass
 from backsim.library.rotational import (
     AngleSensor,
+    BearingFriction,
     Damper,
     Fixed,
     Flange,
+    GearWithEfficiency,
     IdealGear,
     IdealScrew,
     Inertia,
+    ScrewWithEfficiency,
     SpeedSensor,
+    SpeedSource,
     Spring,
     TorqueSource,
 )
@@ -229,3 +233,153 @@ def test_parameters_outside_their_domain_are_refused():
         Inertia("i", -1.0)
     with pytest.raises(bs.ModelError, match=r"'lead'.*must be > 0"):
         IdealScrew("s", 0.0)
+
+
+def assert_ramp_after_start(t: np.ndarray, y: np.ndarray, slope: float, offset: float) -> None:
+    """``y`` is ``slope*t`` within ``offset`` (the smooth power-flow switch at the start,
+    when no power flows yet) and grows exactly at ``slope`` once moving (t > 0.05 s)."""
+    np.testing.assert_allclose(y, slope * t, atol=offset)
+    moving = t > 0.05
+    rise = (y[moving][1:] - y[moving][0]) / (t[moving][1:] - t[moving][0])
+    np.testing.assert_allclose(rise, slope, rtol=1e-8)
+
+
+class LossyGearedDrive(Component):
+    """Torque source -- inertia J_a -- gear with efficiency -- inertia J_b."""
+
+    def __init__(self, J_a: float, J_b: float, ratio: float, eta: float):
+        super().__init__("lossy_geared")
+        self.source = self.add(TorqueSource("source"))
+        self.motor = self.add(Inertia("motor", J_a))
+        self.gear = self.add(GearWithEfficiency("gear", ratio, eta, gamma=1e3))
+        self.load = self.add(Inertia("load", J_b, fixed=True))
+        self.connect(self.source.flange, self.motor.flange_a)
+        self.connect(self.motor.flange_b, self.gear.flange_a)
+        self.connect(self.gear.flange_b, self.load.flange_a)
+
+
+def test_gear_with_efficiency_motoring():
+    J_a, J_b, ratio, eta, tau = 1e-3, 0.5, 10.0, 0.9, 2.0
+    model = bs.Model(LossyGearedDrive(J_a, J_b, ratio, eta)).prescribe("source.tau", Constant(tau))
+    res = bs.build(model, 1.0, output_step=1e-2, rtol=1e-10, atol=1e-10).run()
+    t = res.time
+    # Reflected to the load side: (J_b + eta*J_a*ratio^2)*a_b = eta*ratio*tau. The
+    # power flows out of the motor from t = 0+, but the smooth switch passes more torque
+    # while gamma*P_a < ~3 (a few microseconds here): the speed keeps an offset ~1e-5.
+    a_b = eta * ratio * tau / (J_b + eta * J_a * ratio**2)
+    moving = t > 0.05
+    w_b = res["load.w"]
+    assert_ramp_after_start(t, w_b, a_b, offset=1e-5)
+    np.testing.assert_allclose(res["motor.w"], ratio * w_b, rtol=1e-12)
+    tau_a, tau_b = res["gear.flange_a.tau"], res["gear.flange_b.tau"]
+    np.testing.assert_allclose(tau_a[moving], tau - J_a * ratio * a_b, rtol=1e-8)
+    np.testing.assert_allclose(-tau_b[moving], eta * ratio * tau_a[moving], rtol=1e-9)
+    p_in = tau_a * res["motor.w"]
+    p_out = -tau_b * res["load.w"]
+    np.testing.assert_allclose(p_in[moving], p_out[moving] / eta, rtol=1e-9)
+    np.testing.assert_allclose(res["gear.P_loss"][moving], (1 - eta) * p_in[moving], rtol=1e-9)
+
+
+class BackDrivenGear(Component):
+    """A spinning load inertia J_b back-drives a gear braked by a damper on its input."""
+
+    def __init__(self, J_b: float, ratio: float, eta: float, d: float, w0: float):
+        super().__init__("back_driven")
+        self.ground = self.add(Fixed("ground"))
+        self.brake = self.add(Damper("brake", d))
+        self.gear = self.add(GearWithEfficiency("gear", ratio, eta, gamma=1e3))
+        self.load = self.add(Inertia("load", J_b, w_start=w0, fixed=True))
+        self.connect(self.ground.flange, self.brake.flange_a)
+        self.connect(self.brake.flange_b, self.gear.flange_a)
+        self.connect(self.gear.flange_b, self.load.flange_a)
+
+
+def test_gear_with_efficiency_back_driven():
+    J_b, ratio, eta, d, w0 = 0.5, 5.0, 0.8, 0.01, 20.0
+    res = bs.build(
+        bs.Model(BackDrivenGear(J_b, ratio, eta, d, w0)), 1.0, output_step=1e-2, rtol=1e-10
+    ).run()
+    t = res.time
+    # The load sees the brake reflected through the gear, divided by eta:
+    # J_b*der(w_b) = -ratio^2*d*w_b/eta.
+    w_b = w0 * np.exp(-(ratio**2) * d * t / (eta * J_b))
+    np.testing.assert_allclose(res["load.w"], w_b, rtol=1e-6)
+    tau_a, tau_b = res["gear.flange_a.tau"], res["gear.flange_b.tau"]
+    w_a = ratio * res["load.w"]
+    p_in = tau_b * res["load.w"]  # power entering the gear at flange_b
+    p_out = -tau_a * w_a  # power leaving it at flange_a, into the brake
+    assert np.all(p_in > 0)
+    np.testing.assert_allclose(p_out, eta * p_in, rtol=1e-9)
+    np.testing.assert_allclose(res["brake.P_loss"], p_out, rtol=1e-6)
+    np.testing.assert_allclose(res["gear.P_loss"], (1 - eta) * p_in, rtol=1e-6)
+
+
+class LossyScrewLift(Component):
+    """Torque source -- rotor J -- screw with efficiency -- slide m lifted against m*g."""
+
+    def __init__(self, J: float, lead: float, eta: float, m: float):
+        super().__init__("lossy_lift")
+        self.source = self.add(TorqueSource("source"))
+        self.rotor = self.add(Inertia("rotor", J))
+        self.screw = self.add(ScrewWithEfficiency("screw", lead, eta, gamma=1e3))
+        self.slide = self.add(Mass("slide", m, fixed=True))
+        self.weight = self.add(LoadForce("weight"))
+        self.connect(self.source.flange, self.rotor.flange_a)
+        self.connect(self.rotor.flange_b, self.screw.flange_r)
+        self.connect(self.screw.flange_t, self.slide.flange_a)
+        self.connect(self.slide.flange_b, self.weight.flange)
+
+
+def test_screw_with_efficiency_lifts_a_mass():
+    J, lead, eta, m, g, tau = 2e-4, 0.01, 0.85, 50.0, 9.81, 1.0
+    model = (
+        bs.Model(LossyScrewLift(J, lead, eta, m))
+        .prescribe("source.tau", Constant(tau))
+        .prescribe("weight.f", Constant(m * g))
+    )
+    res = bs.build(model, 1.0, output_step=1e-2, rtol=1e-10, atol=1e-10).run()
+    t = res.time
+    r = 2 * math.pi / lead
+    # m*a = eta*r*(tau - J*r*a) - m*g
+    a = (eta * r * tau - m * g) / (m + eta * J * r**2)
+    assert a > 0
+    assert_ramp_after_start(t, res["slide.v"], a, offset=1e-5)
+    tau_r = res["screw.flange_r.tau"]
+    moving = t > 0.05
+    np.testing.assert_allclose(tau_r[moving], tau - J * r * a, rtol=1e-8)
+    f_nut = -res["screw.flange_t.f"]
+    np.testing.assert_allclose(f_nut[moving], eta * 2 * math.pi * tau_r[moving] / lead, rtol=1e-9)
+    np.testing.assert_allclose(f_nut[moving], m * (a + g), rtol=1e-6)
+
+
+class BearingAtSpeed(Component):
+    """A speed source turning a shaft in a bearing with Stribeck friction."""
+
+    def __init__(self, sigma: float, tau_c0: float, tau_s0: float, w_s: float, gamma: float):
+        super().__init__("bearing_at_speed")
+        self.drive = self.add(SpeedSource("drive"))
+        self.bearing = self.add(BearingFriction("bearing", sigma, tau_c0, tau_s0, w_s, gamma))
+        self.connect(self.drive.flange, self.bearing.flange)
+
+
+@pytest.mark.parametrize("w", [0.05, 2.0, -3.0])
+def test_bearing_friction_at_a_constant_speed(w):
+    sigma, tau_c0, tau_s0, w_s, gamma = 0.002, 0.1, 0.05, 0.5, 800.0
+    model = bs.Model(BearingAtSpeed(sigma, tau_c0, tau_s0, w_s, gamma))
+    model = model.prescribe("drive.w", Constant(w))
+    res = bs.build(model, 0.5, output_step=0.1, rtol=1e-10).run()
+    S = 2 / math.pi * math.atan(gamma * w)
+    expected = sigma * w + S * (tau_c0 + tau_s0 * math.exp(-w * S / w_s))
+    np.testing.assert_allclose(res["bearing.tau_f"], expected, rtol=1e-12)
+    np.testing.assert_allclose(res["drive.tau"], expected, rtol=1e-12)
+    np.testing.assert_allclose(res["drive.P"], expected * w, rtol=1e-12)
+    np.testing.assert_allclose(res["drive.phi"], w * res.time, rtol=1e-9, atol=1e-12)
+
+
+def test_efficiency_outside_its_domain_is_refused():
+    with pytest.raises(bs.ModelError, match=r"'eta'"):
+        GearWithEfficiency("g", 2.0, 1.5)
+    with pytest.raises(bs.ModelError, match=r"'eta'"):
+        ScrewWithEfficiency("s", 0.01, 0.0)
+    with pytest.raises(bs.ModelError, match=r"'w_s'.*must be > 0"):
+        BearingFriction("b", 0.0, 0.1, 0.0, 0.0, 1.0)

@@ -1,4 +1,5 @@
-"""Analog electrical circuits: pins, ground, R, L, C, signal-driven sources, sensors.
+"""Analog electrical circuits: pins, ground, R, L, C, signal-driven sources, sensors,
+ideal diode and switch, a DC link with braking resistor, and an energy meter.
 
 Sign conventions (Modelica's ``Modelica.Electrical.Analog``): a :class:`Pin` carries the
 electric potential ``v`` [V] (potential) and the current ``i`` [A] (flow), positive when
@@ -9,21 +10,36 @@ absorbs the power ``v*i`` [W] (negative for a source that delivers power).
 Parameters may be given as a number or as a parameter of an enclosing component, as in
 :mod:`backsim.library.mechanics` (:func:`~backsim.library.mechanics.shared_parameter`),
 and declare their physical domain (R, L, C > 0).
+
+The ideal diode and switch are *event-based*, not smoothed: each is a piecewise-linear
+conductance written with ``if_else`` on its voltage (diode) or control signal (switch).
+Both branches are equal where the diode switches (``i = 0`` at ``v = 0``), so the
+characteristic is continuous; the compiler locks the relation into a mode and the
+simulator stops at each sign change and restarts in the other branch (an event, as a
+Modelica tool handles ``IdealDiode``). This keeps the exact on/off characteristic (no
+smoothing parameter that would leak current or distort the closed forms) at the price
+of one event per switching.
 """
 
 from __future__ import annotations
 
 from typing import Literal
 
+from backsim.library.energy import EnergyMeter
 from backsim.library.mechanics import ParameterLike, shared_parameter
-from backsim.model.component import Component, Connector
-from backsim.model.variables import POSITIVE, Variable, der
+from backsim.model.component import Component, Connector, ModelError
+from backsim.model.functions import if_else, max
+from backsim.model.variables import NON_NEGATIVE, POSITIVE, Parameter, Variable, der
 
 __all__ = [
     "Capacitor",
     "CurrentSensor",
     "CurrentSource",
+    "DCLink",
+    "ElectricalEnergyMeter",
     "Ground",
+    "IdealDiode",
+    "IdealSwitch",
     "Inductor",
     "Pin",
     "PowerSensor",
@@ -266,3 +282,165 @@ class PowerSensor(Component):
             self.nv.i == 0.0,
             (self.P == (self.pv.v - self.nv.v) * self.pc.i).named("electric power"),
         )
+
+
+def _conductance_parameters(
+    component: TwoPin, Ron: ParameterLike, Goff: ParameterLike
+) -> tuple[Parameter, Parameter]:
+    """The on-resistance ``Ron`` [Ohm] > 0 and off-conductance ``Goff`` [S] >= 0 of an
+    ideal switching element; ModelError if both are numbers and ``Ron*Goff >= 1`` (the
+    element would conduct better off than on)."""
+    if isinstance(Ron, float | int) and isinstance(Goff, float | int) and Ron * Goff >= 1.0:
+        raise ModelError(
+            f"{component.path_or_name}: Ron*Goff = {Ron * Goff:g} must be < 1 (the element "
+            "would conduct better open than closed)"
+        )
+    ron = shared_parameter(
+        component, "Ron", Ron, unit="Ohm", description="on-resistance", domain=POSITIVE
+    )
+    goff = shared_parameter(
+        component, "Goff", Goff, unit="S", description="off-conductance", domain=NON_NEGATIVE
+    )
+    return ron, goff
+
+
+class IdealDiode(TwoPin):
+    """Ideal diode, piecewise linear (Modelica ``Analog.Ideal.IdealDiode``, ``Vknee = 0``).
+
+    Equation: ``i = if v > 0 then v/Ron else Goff*v`` [A]: conducting (on-resistance
+    ``Ron`` [Ohm] > 0) in the forward direction ``p -> n``, leaking ``Goff`` [S] >= 0 in
+    reverse. Event-based (module docstring): the switch is at ``v = 0``, where both
+    branches give ``i = 0``. ``P_loss = v*i`` [W] >= 0. Defaults as Modelica's
+    (``Ron = 1e-5``, ``Goff = 1e-5``).
+    """
+
+    def __init__(self, name: str, Ron: ParameterLike = 1e-5, Goff: ParameterLike = 1e-5):
+        super().__init__(name, "ideal diode")
+        self.Ron, self.Goff = _conductance_parameters(self, Ron, Goff)
+        self.P_loss = self.variable(
+            "P_loss", unit="W", nominal=10.0, description="dissipated power"
+        )
+        self.equations(
+            (self.i == if_else(self.v > 0.0, self.v / self.Ron, self.Goff * self.v)).named(
+                "diode characteristic"
+            ),
+            (self.P_loss == self.v * self.i).named("diode power loss"),
+        )
+
+
+class IdealSwitch(TwoPin):
+    """Ideal switch controlled by a signal (Modelica ``Analog.Ideal.IdealClosingSwitch``
+    with a real control: closed where ``control > 0.5``).
+
+    Signal input ``control`` [1]. Equation: ``i = if control > 0.5 then v/Ron else
+    Goff*v`` [A]; ``Ron`` [Ohm] > 0, ``Goff`` [S] >= 0 (defaults as Modelica's, 1e-5).
+    Event-based: the simulator stops where ``control`` crosses 0.5 (a prescribed step is a
+    breakpoint anyway). ``P_loss = v*i`` [W] >= 0.
+    """
+
+    def __init__(self, name: str, Ron: ParameterLike = 1e-5, Goff: ParameterLike = 1e-5):
+        super().__init__(name, "ideal switch")
+        self.Ron, self.Goff = _conductance_parameters(self, Ron, Goff)
+        self.control = self.input(
+            "control", unit="1", nominal=1.0, description="closed where > 0.5"
+        )
+        self.P_loss = self.variable(
+            "P_loss", unit="W", nominal=10.0, description="dissipated power"
+        )
+        self.equations(
+            (self.i == if_else(self.control > 0.5, self.v / self.Ron, self.Goff * self.v)).named(
+                "switch characteristic"
+            ),
+            (self.P_loss == self.v * self.i).named("switch power loss"),
+        )
+
+
+class DCLink(TwoPin):
+    """DC link: a stiff supply ``U_dc`` [V] that cannot take energy back, and a braking
+    resistor ``R_brake`` [Ohm] that takes it instead (average-value brake chopper).
+
+    ``p`` is the + terminal; ``i = p.i`` flows into the link at ``p``, so a link feeding
+    a drive has ``i < 0`` and a regenerating drive drives ``i > 0``. Equations::
+
+        v = U_dc                                 [V]  link voltage, held
+        i_brake = max(i, 0)                      [A]  diode-like: only returned current
+        i_supply = i_brake - i                   [A]  delivered by the supply, >= 0
+        P_supply = U_dc*i_supply                 [W]  drawn from the supply, >= 0
+        P_brake = U_dc*i_brake                   [W]  dissipated in R_brake, >= 0
+        d_brake = R_brake*i_brake/U_dc           [1]  chopper duty, max 1
+
+    The supply is behind a diode (a rectifier): current flowing back switches the brake
+    in, at the kink ``i = 0`` (an event). The chopper holds the link at ``U_dc`` by
+    switching ``R_brake`` with duty ``d_brake`` (average value: ``U_dc**2*d/R_brake =
+    U_dc*i_brake``), so all regenerated energy is dissipated there; ``d_brake > 1`` (a
+    returned current above ``U_dc/R_brake``) is beyond the resistor and is reported as a
+    broken limit. ``U_dc``, ``R_brake`` > 0.
+    """
+
+    def __init__(self, name: str, U_dc: ParameterLike, R_brake: ParameterLike):
+        super().__init__(name, "DC link")
+        self.U_dc = shared_parameter(
+            self, "U_dc", U_dc, unit="V", description="supply voltage", domain=POSITIVE
+        )
+        self.R_brake = shared_parameter(
+            self, "R_brake", R_brake, unit="Ohm", description="braking resistor", domain=POSITIVE
+        )
+        self.i_brake = self.variable(
+            "i_brake", unit="A", nominal=1.0, description="current into the braking resistor"
+        )
+        self.i_supply = self.variable(
+            "i_supply", unit="A", nominal=1.0, description="current delivered by the supply"
+        )
+        self.P_supply = self.variable(
+            "P_supply", unit="W", nominal=10.0, description="power drawn from the supply"
+        )
+        self.P_brake = self.variable(
+            "P_brake", unit="W", nominal=10.0, description="power dissipated in R_brake"
+        )
+        self.d_brake = self.variable(
+            "d_brake", unit="1", nominal=1.0, max=1.0, description="brake chopper duty"
+        )
+        self.equations(
+            (self.v == self.U_dc).named("link voltage"),
+            (self.i_brake == max(self.i, 0.0)).named("brake diode"),
+            (self.i_supply == self.i_brake - self.i).named("supply current"),
+            (self.P_supply == self.U_dc * self.i_supply).named("supply power"),
+            (self.P_brake == self.U_dc * self.i_brake).named("braking power"),
+            (self.d_brake * self.U_dc == self.R_brake * self.i_brake).named("chopper duty"),
+        )
+
+
+class ElectricalEnergyMeter(PowerSensor):
+    """A :class:`PowerSensor` (pins ``pc``, ``nc``, ``pv``, ``nv``, power ``P`` [W] into
+    the load) that also meters the energies [J] of that power path::
+
+        P_drawn = max(P, 0),  P_regen = max(-P, 0)            [W]
+        net.E = integral of P                                  [J]  net electric energy
+        drawn.E = integral of P_drawn                          [J]  energy drawn by the load
+        regen.E = integral of P_regen                          [J]  energy it sent back
+
+    so that ``net.E = drawn.E - regen.E``. The three integrals are
+    :class:`~backsim.library.energy.EnergyMeter` sub-components; the kinks of ``max`` at
+    ``P = 0`` are events. ``nominal`` [J] scales the energies for the solver.
+    """
+
+    def __init__(self, name: str, *, nominal: float = 1e3):
+        super().__init__(name)
+        self.description = "electrical energy meter"
+        self.P_drawn: Variable = self.output(
+            "P_drawn", unit="W", nominal=10.0, description="power drawn by the load"
+        )
+        self.P_regen: Variable = self.output(
+            "P_regen", unit="W", nominal=10.0, description="power returned by the load"
+        )
+        self.net = EnergyMeter("net", nominal=nominal)
+        self.drawn = EnergyMeter("drawn", nominal=nominal)
+        self.regen = EnergyMeter("regen", nominal=nominal)
+        self.equations(
+            (self.P_drawn == max(self.P, 0.0)).named("drawn power"),
+            (self.P_regen == max(-self.P, 0.0)).named("regenerated power"),
+        )
+        power = (self.P, self.P_drawn, self.P_regen)
+        for signal, meter in zip(power, (self.net, self.drawn, self.regen), strict=True):
+            self.add(meter)
+            self.connect(signal, meter.P)

@@ -20,19 +20,26 @@ import math
 from backsim.library import mechanics
 from backsim.library.mechanics import ParameterLike, shared_parameter
 from backsim.model.component import Component, Connector
-from backsim.model.variables import NON_NEGATIVE, POSITIVE, Variable, der
+from backsim.model.expr import Expr, ExprLike
+from backsim.model.functions import exp, log, smooth_sign, tanh
+from backsim.model.variables import FRACTION, NON_NEGATIVE, POSITIVE, Parameter, Variable, der
 
 __all__ = [
     "AngleSensor",
+    "BearingFriction",
     "Damper",
     "Fixed",
     "Flange",
+    "GearWithEfficiency",
     "IdealGear",
     "IdealScrew",
     "Inertia",
+    "ScrewWithEfficiency",
     "SpeedSensor",
+    "SpeedSource",
     "Spring",
     "TorqueSource",
+    "efficiency_factor",
 ]
 
 
@@ -231,6 +238,155 @@ class SpeedSensor(Component):
         self.equations(self.w == der(self.flange.phi), self.flange.tau == 0.0)
 
 
+class SpeedSource(Component):
+    """A prescribed speed imposed on a flange (Modelica ``Sources.Speed`` with exact=true).
+
+    Signal input ``w`` [rad/s]. Equations: ``der(phi) = w``, ``flange.phi = phi``;
+    ``tau = -flange.tau`` [N.m], the torque the source must deliver to keep the speed;
+    ``P = tau*w`` [W] the power it delivers. ``phi_start`` [rad]: the start angle, an
+    initial condition (the angle is the integral of the prescribed speed).
+    """
+
+    def __init__(self, name: str, *, phi_start: float = 0.0):
+        super().__init__(name, "speed source")
+        self.w = self.input("w", unit="rad/s", nominal=10.0, description="imposed speed")
+        self.flange = Flange("flange")
+        self.add(self.flange)
+        self.phi = self.variable("phi", unit="rad", nominal=1.0, start=phi_start, fixed=True)
+        self.tau = self.variable("tau", unit="N.m", nominal=1.0, description="driving torque")
+        self.P = self.variable("P", unit="W", nominal=1e2, description="delivered power")
+        self.equations(
+            self.flange.phi == self.phi,
+            (der(self.phi) == self.w).named("imposed speed"),
+            self.tau == -self.flange.tau,
+            (self.P == self.tau * self.w).named("speed source power"),
+        )
+
+
+class BearingFriction(Component):
+    """Speed-dependent friction of a shaft against ground: the paper's Stribeck law.
+
+    The rotational twin of :class:`backsim.library.mechanics.StribeckFriction` (paper
+    eqs. 22-24), torques instead of forces. Equations::
+
+        w = der(flange.phi)                                         [rad/s]
+        S(w) = (2/pi)*atan(gamma*w)                                 (smooth sign)
+        tau_f = sigma*w + S(w)*(tau_c0 + tau_s0*exp(-w*S(w)/w_s))   [N.m]
+        flange.tau = tau_f              (the shaft feels -tau_f: friction opposes motion)
+        P_loss = tau_f*w                                            [W]  (>= 0)
+
+    ``sigma`` [N.m.s/rad] >= 0 viscous coefficient, ``tau_c0`` [N.m] >= 0 Coulomb torque,
+    ``tau_s0`` [N.m] >= 0 Stribeck (breakaway excess) torque, ``w_s`` [rad/s] > 0 Stribeck
+    speed, ``gamma`` [s/rad] > 0 steepness of the smooth sign (smooth so that index
+    reduction may differentiate it).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        sigma: ParameterLike,
+        tau_c0: ParameterLike,
+        tau_s0: ParameterLike,
+        w_s: ParameterLike,
+        gamma: ParameterLike,
+    ):
+        super().__init__(name, "bearing friction (Stribeck)")
+        p, nonneg, pos = shared_parameter, NON_NEGATIVE, POSITIVE
+        self.sigma = p(
+            self, "sigma", sigma, unit="N.m.s/rad", description="viscous friction", domain=nonneg
+        )
+        self.tau_c0 = p(
+            self, "tau_c0", tau_c0, unit="N.m", description="Coulomb torque", domain=nonneg
+        )
+        self.tau_s0 = p(
+            self, "tau_s0", tau_s0, unit="N.m", description="Stribeck torque", domain=nonneg
+        )
+        self.w_s = p(self, "w_s", w_s, unit="rad/s", description="Stribeck speed", domain=pos)
+        self.gamma = p(
+            self, "gamma", gamma, unit="s/rad", description="smooth-sign steepness", domain=pos
+        )
+        self.flange = Flange("flange")
+        self.add(self.flange)
+        self.w = self.variable("w", unit="rad/s", nominal=10.0)
+        self.tau_f = self.variable("tau_f", unit="N.m", nominal=1.0, description="friction")
+        self.P_loss = self.variable("P_loss", unit="W", nominal=1e2)
+        w, S = self.w, smooth_sign(self.w, self.gamma)
+        breakaway = self.tau_c0 + self.tau_s0 * exp(-(w * S) / self.w_s)
+        self.equations(
+            w == der(self.flange.phi),
+            (self.tau_f == self.sigma * w + S * breakaway).named("Stribeck bearing friction"),
+            self.flange.tau == self.tau_f,
+            (self.P_loss == self.tau_f * w).named("bearing friction power loss"),
+        )
+
+
+def _ratio(component: Component, ratio: ParameterLike) -> Parameter:
+    """The gear ratio ``w_a/w_b`` [1] > 0 of ``component``."""
+    return shared_parameter(
+        component,
+        "ratio",
+        ratio,
+        unit="1",
+        description="transmission ratio w_a/w_b",
+        domain=POSITIVE,
+    )
+
+
+def _lead(component: Component, lead: ParameterLike) -> Parameter:
+    """The lead [m] > 0 (travel per revolution) of a screw ``component``."""
+    return shared_parameter(
+        component,
+        "lead",
+        lead,
+        unit="m",
+        description="screw lead (travel per revolution)",
+        domain=POSITIVE,
+    )
+
+
+def _screw_flanges(component: Component) -> tuple[Flange, mechanics.Flange]:
+    """Add the rotational ``flange_r`` and translational ``flange_t`` to a screw."""
+    flange_r, flange_t = Flange("flange_r"), mechanics.Flange("flange_t")
+    component.add(flange_r)
+    component.add(flange_t)
+    return flange_r, flange_t
+
+
+def efficiency_factor(power_in: ExprLike, eta: ExprLike, gamma: ExprLike) -> Expr:
+    """``eta**tanh(gamma*power_in)``: ``eta`` when power flows in, ``1/eta`` when out.
+
+    The factor by which a lossy transmission scales the ideal output torque or force,
+    for a power ``power_in`` [W] entering at its driving side. ``gamma`` [1/W] > 0 is the
+    sharpness of the switch between the two directions: the factor is within
+    ``2*exp(-2*gamma*|P|)*|log(eta)|`` (relative) of its limit, and 1 (no loss) where no
+    power flows.
+
+    Smooth rather than event-based (``if_else`` on the sign of the power): the law is then
+    differentiable, so index reduction in a backward model may differentiate it, and a
+    motion that stops or reverses makes no chattering event. tanh rather than the atan
+    smooth sign because it reaches its limits exponentially fast.
+    """
+    return exp(tanh(gamma * power_in) * log(eta))
+
+
+def _efficiency_parameters(
+    component: Component, eta: ParameterLike, gamma: ParameterLike
+) -> tuple[Parameter, Parameter]:
+    """The efficiency ``eta`` in (0, 1] and the power-flow sharpness ``gamma`` [1/W] > 0."""
+    eta_p = shared_parameter(
+        component, "eta", eta, unit="1", description="efficiency", domain=FRACTION
+    )
+    gamma_p = shared_parameter(
+        component,
+        "gamma",
+        gamma,
+        unit="1/W",
+        description="sharpness of the power-flow direction",
+        domain=POSITIVE,
+    )
+    return eta_p, gamma_p
+
+
 class IdealGear(Component):
     """Lossless, rigid gear without support (Modelica ``Rotational.Components.IdealGear``).
 
@@ -245,19 +401,53 @@ class IdealGear(Component):
 
     def __init__(self, name: str, ratio: ParameterLike):
         super().__init__(name, "ideal gear")
-        self.ratio = shared_parameter(
-            self,
-            "ratio",
-            ratio,
-            unit="1",
-            description="transmission ratio w_a/w_b",
-            domain=POSITIVE,
-        )
+        self.ratio = _ratio(self, ratio)
         self.flange_a, self.flange_b = _two_flanges(self)
         self.equations(
             (self.flange_a.phi == self.ratio * self.flange_b.phi).named("gear kinematics"),
             (self.ratio * self.flange_a.tau + self.flange_b.tau == 0.0).named(
                 "gear torque balance (lossless)"
+            ),
+        )
+
+
+class GearWithEfficiency(Component):
+    """Rigid gear that loses ``1 - eta`` of the power it transmits, in either direction.
+
+    Equations::
+
+        flange_a.phi = ratio*flange_b.phi             (ratio = w_a/w_b)
+        P_a = flange_a.tau*der(flange_a.phi)          [W]  power entering at flange_a
+        k = eta**tanh(gamma*P_a)                      (see efficiency_factor)
+        0 = k*ratio*flange_a.tau + flange_b.tau
+        P_loss = P_a + flange_b.tau*der(flange_b.phi) [W]  (>= 0)
+
+    Power flowing a -> b (motoring, ``P_a > 0``): the torque passed on is ``eta*ratio``
+    times the input torque and the power out is ``eta*P_a``. Power flowing b -> a (the
+    load drives the input): ``k = 1/eta``, so the power out at flange_a is ``eta`` times
+    the power in at flange_b. ``ratio`` [1] > 0, ``eta`` [1] in (0, 1], ``gamma`` [1/W]
+    > 0 the sharpness of the switch (smooth, see :func:`efficiency_factor`). The gear
+    reacts on ground: no support flange.
+    """
+
+    def __init__(
+        self, name: str, ratio: ParameterLike, eta: ParameterLike, *, gamma: ParameterLike = 100.0
+    ):
+        super().__init__(name, "gear with efficiency")
+        self.ratio = _ratio(self, ratio)
+        self.eta, self.gamma = _efficiency_parameters(self, eta, gamma)
+        self.flange_a, self.flange_b = _two_flanges(self)
+        self.P_a = self.variable("P_a", unit="W", nominal=1e2, description="power in at a")
+        self.P_loss = self.variable("P_loss", unit="W", nominal=1e1, description="gear loss")
+        k = efficiency_factor(self.P_a, self.eta, self.gamma)
+        self.equations(
+            (self.flange_a.phi == self.ratio * self.flange_b.phi).named("gear kinematics"),
+            self.P_a == self.flange_a.tau * der(self.flange_a.phi),
+            (k * self.ratio * self.flange_a.tau + self.flange_b.tau == 0.0).named(
+                "gear torque balance (with efficiency)"
+            ),
+            (self.P_loss == self.P_a + self.flange_b.tau * der(self.flange_b.phi)).named(
+                "gear power loss"
             ),
         )
 
@@ -280,22 +470,52 @@ class IdealScrew(Component):
 
     def __init__(self, name: str, lead: ParameterLike):
         super().__init__(name, "ideal screw")
-        self.lead = shared_parameter(
-            self,
-            "lead",
-            lead,
-            unit="m",
-            description="screw lead (travel per revolution)",
-            domain=POSITIVE,
-        )
-        self.flange_r = Flange("flange_r")
-        self.add(self.flange_r)
-        self.flange_t = mechanics.Flange("flange_t")
-        self.add(self.flange_t)
+        self.lead = _lead(self, lead)
+        self.flange_r, self.flange_t = _screw_flanges(self)
         two_pi = 2.0 * math.pi
         self.equations(
             (two_pi * self.flange_t.s == self.lead * self.flange_r.phi).named("screw kinematics"),
             (two_pi * self.flange_r.tau + self.lead * self.flange_t.f == 0.0).named(
                 "screw force balance (lossless)"
+            ),
+        )
+
+
+class ScrewWithEfficiency(Component):
+    """Screw that loses ``1 - eta`` of the power it transmits, in either direction.
+
+    As :class:`IdealScrew` (``lead`` [m] > 0, right-hand thread), with the losses of
+    :class:`GearWithEfficiency`. Equations::
+
+        flange_t.s = lead/(2*pi)*flange_r.phi         [m]
+        P_r = flange_r.tau*der(flange_r.phi)          [W]  power entering at flange_r
+        k = eta**tanh(gamma*P_r)                      (see efficiency_factor)
+        2*pi*k*flange_r.tau + lead*flange_t.f = 0
+        P_loss = P_r + flange_t.f*der(flange_t.s)     [W]  (>= 0)
+
+    Driving the nut (``P_r > 0``) the nut feels ``F = eta*2*pi*tau/lead``; back-driven
+    by the nut (``P_r < 0``) the shaft receives ``eta`` times the power the nut puts in.
+    ``eta`` [1] in (0, 1], ``gamma`` [1/W] > 0 the sharpness of the switch.
+    """
+
+    def __init__(
+        self, name: str, lead: ParameterLike, eta: ParameterLike, *, gamma: ParameterLike = 100.0
+    ):
+        super().__init__(name, "screw with efficiency")
+        self.lead = _lead(self, lead)
+        self.eta, self.gamma = _efficiency_parameters(self, eta, gamma)
+        self.flange_r, self.flange_t = _screw_flanges(self)
+        self.P_r = self.variable("P_r", unit="W", nominal=1e2, description="power in at r")
+        self.P_loss = self.variable("P_loss", unit="W", nominal=1e1, description="screw loss")
+        k = efficiency_factor(self.P_r, self.eta, self.gamma)
+        two_pi = 2.0 * math.pi
+        self.equations(
+            (two_pi * self.flange_t.s == self.lead * self.flange_r.phi).named("screw kinematics"),
+            self.P_r == self.flange_r.tau * der(self.flange_r.phi),
+            (two_pi * k * self.flange_r.tau + self.lead * self.flange_t.f == 0.0).named(
+                "screw force balance (with efficiency)"
+            ),
+            (self.P_loss == self.P_r + self.flange_t.f * der(self.flange_t.s)).named(
+                "screw power loss"
             ),
         )

@@ -42,7 +42,10 @@ CASE = SERVO_CASE
 GUARD_S = 120.0
 POLL_S = 0.02
 #: Variants of the interrupted sweep (each takes about half a second on a worker).
-SWEEP_N = 8
+#: Enough variants that the sweep is still running when the signal arrives, however fast
+#: the machine (the signal follows the first finished part within a poll interval; at 8
+#: variants a fast run had finished by then).
+SWEEP_N = 32
 SWEEP = ["--variant", "table2", "--param", f"alpha=0.5:1:{SWEEP_N}", "--chunk", "1", "--quiet"]
 OPTIMIZE = [
     "--design", "A_p=5cm^2:8cm^2", "--design", "alpha=0.5:1", "--variant", "table2",

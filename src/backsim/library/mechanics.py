@@ -18,6 +18,7 @@ value outside is refused whichever component declared the parameter.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from backsim.model.component import Component, Connector, ModelError
 from backsim.model.functions import atan, exp
@@ -36,6 +37,7 @@ __all__ = [
     "StribeckFriction",
     "VelocitySensor",
     "shared_parameter",
+    "stribeck",
 ]
 
 #: A parameter value: a number (SI units) or a parameter of an enclosing component.
@@ -67,6 +69,15 @@ def shared_parameter(
                 raise ModelError(f"{component.path_or_name}: {err}") from None
         return value
     return component.parameter(name, value, unit=unit, description=description, domain=domain)
+
+
+def stribeck(v: Any, viscous: Any, coulomb: Any, breakaway: Any, speed: Any, gamma: Any) -> Any:
+    """The paper's smooth Stribeck friction (eqs. 22-24) at speed ``v``:
+    ``viscous*v + S(v)*(coulomb + breakaway*exp(-v*S(v)/speed))`` with the smooth sign
+    ``S(v) = (2/pi)*atan(gamma*v)`` (eq. 23); in any consistent units (a force in N of
+    a velocity in m/s, or a torque in N.m of a speed in rad/s)."""
+    S = 2.0 / math.pi * atan(gamma * v)
+    return viscous * v + S * (coulomb + breakaway * exp(-(v * S) / speed))
 
 
 class Flange(Connector):
@@ -270,12 +281,10 @@ class StribeckFriction(Component):
         self.F_f = self.variable("F_f", unit="N", nominal=100.0, description="friction force")
         self.P_loss = self.variable("P_loss", unit="W", nominal=1e2)
         v = self.v
-        S = 2.0 / math.pi * atan(self.gamma * v)
+        law = stribeck(v, self.sigma, self.F_c0, self.F_s0, self.c_s, self.gamma)
         self.equations(
             v == der(self.flange.s),
-            (
-                self.F_f == self.sigma * v + S * (self.F_c0 + self.F_s0 * exp(-(v * S) / self.c_s))
-            ).named("eq. 22-24: Stribeck friction"),
+            (self.F_f == law).named("eq. 22-24: Stribeck friction"),
             self.flange.f == self.F_f,
             (self.P_loss == self.F_f * v).named("friction power loss"),
         )

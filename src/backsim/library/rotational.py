@@ -18,10 +18,10 @@ from __future__ import annotations
 import math
 
 from backsim.library import mechanics
-from backsim.library.mechanics import ParameterLike, shared_parameter
+from backsim.library.mechanics import ParameterLike, shared_parameter, stribeck
 from backsim.model.component import Component, Connector
 from backsim.model.expr import Expr, ExprLike
-from backsim.model.functions import exp, log, smooth_sign, tanh
+from backsim.model.functions import exp, log, tanh
 from backsim.model.variables import FRACTION, NON_NEGATIVE, POSITIVE, Parameter, Variable, der
 
 __all__ = [
@@ -310,11 +310,11 @@ class BearingFriction(Component):
         self.w = self.variable("w", unit="rad/s", nominal=10.0)
         self.tau_f = self.variable("tau_f", unit="N.m", nominal=1.0, description="friction")
         self.P_loss = self.variable("P_loss", unit="W", nominal=1e2)
-        w, S = self.w, smooth_sign(self.w, self.gamma)
-        breakaway = self.tau_c0 + self.tau_s0 * exp(-(w * S) / self.w_s)
+        w = self.w
+        law = stribeck(w, self.sigma, self.tau_c0, self.tau_s0, self.w_s, self.gamma)
         self.equations(
             w == der(self.flange.phi),
-            (self.tau_f == self.sigma * w + S * breakaway).named("Stribeck bearing friction"),
+            (self.tau_f == law).named("Stribeck bearing friction"),
             self.flange.tau == self.tau_f,
             (self.P_loss == self.tau_f * w).named("bearing friction power loss"),
         )

@@ -31,6 +31,7 @@ Example
 from __future__ import annotations
 
 import errno
+import hashlib
 import json
 import os
 import re
@@ -43,6 +44,7 @@ from types import TracebackType
 from backsim.errors import BacksimError
 
 __all__ = [
+    "file_sha256",
     "LOCK",
     "FolderInTheWayError",
     "OUTPUT_FILES",
@@ -474,3 +476,9 @@ class OutputFolder:
                     parent.rmdir()  # only if it became empty
                 except OSError:
                     pass
+
+
+def file_sha256(path: str | Path) -> str:
+    """The SHA-256 of the file's bytes, as hex (what a study records of its case file,
+    so that a resumed study can tell the file has changed)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()

@@ -19,6 +19,7 @@ from backsim.io import OutputFolder
 
 __all__ = [
     "JUMP",
+    "field_units",
     "json_text",
     "result_frame",
     "write_csv",
@@ -31,6 +32,13 @@ __all__ = [
 #: The column that marks repeated times: the values just before and just after a jump
 #: (at a source breakpoint or an event) share their time.
 JUMP = "jump"
+
+
+def field_units(schema: Any) -> dict[str, str]:
+    """The ``unit`` entry of each field of a Parquet (Arrow) schema that has one, by name."""
+    return {
+        f.name: f.metadata[b"unit"].decode() for f in schema if f.metadata and b"unit" in f.metadata
+    }
 
 
 def _result_series(res: Any) -> tuple[list[str], list[str], list[Any]]:

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from backsim import __version__
+from backsim.io import file_sha256
 from backsim.studies.case import Case
 from backsim.studies.optimize.evaluation import Evaluation
 from backsim.studies.optimize.settings import Settings, base_variant
@@ -65,7 +66,7 @@ def problem_identity(case: Case, settings: Settings, base: Mapping[str, float]) 
     what = {
         "format": _FORMAT,
         "backsim": __version__,
-        "case_sha256": hashlib.sha256(Path(case.path).read_bytes()).hexdigest(),
+        "case_sha256": file_sha256(case.path),
         "base": {k: float(v).hex() for k, v in sorted(base.items())},
         "design": [d.name for d in settings.design],
         "objective": repr(settings.objective),

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from backsim.errors import BacksimError
+from backsim.studies.outputs import JUMP, field_units
 
 __all__ = [
     "FILE_EXPECTED",
@@ -207,15 +208,12 @@ def read_series(path: Path, run: str) -> SeriesData:
     [s] (or the row numbers, if there is none) and every other column as floats, with
     the units in the fields' metadata."""
     table = read_parquet(path)
-    units: dict[str, str] = {}
-    for f in table.schema:
-        if f.metadata and b"unit" in f.metadata:
-            units[f.name] = f.metadata[b"unit"].decode()
+    units = field_units(table.schema)
     with shape_of(path):  # a column of text, say
         columns = {
             n: np.asarray(table.column(n).to_numpy(), dtype=float)
             for n in table.column_names
-            if n != "jump"  # before/after marks of repeated times: text, not a series
+            if n != JUMP  # before/after marks of repeated times: text, not a series
         }
     time = columns.pop("time", None)
     if time is None:

@@ -17,16 +17,15 @@ run, and not counted as failed.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import os
 import socket
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from backsim.io import file_sha256
 from backsim.simulate import Simulator
 from backsim.simulate.errors import ParameterDomainError, SimulationError
 from backsim.studies.case import Case, CaseError, Variant, load_case
@@ -34,7 +33,7 @@ from backsim.studies.parallel import send_stderr_to, stderr_to
 from backsim.studies.simulators import BuiltSimulator, Note, cached_simulator
 from backsim.studies.sweep.design import SweepVariant
 
-__all__ = ["ChunkOutcome", "Task", "file_sha256", "init_worker", "run_chunk", "worker_name"]
+__all__ = ["ChunkOutcome", "Task", "init_worker", "run_chunk", "worker_name"]
 
 
 @dataclass(frozen=True)
@@ -73,11 +72,6 @@ class ChunkOutcome:
     setup_error: str = ""
     worker: str = ""
     compiled_code: bool | None = None
-
-
-def file_sha256(path: str | Path) -> str:
-    """The SHA-256 of the file's bytes, as hex."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def worker_name() -> str:

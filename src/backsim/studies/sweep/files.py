@@ -24,11 +24,11 @@ from pathlib import Path
 from typing import Any
 
 from backsim import __version__
-from backsim.io import atomic_write, inside
+from backsim.io import atomic_write, file_sha256, inside
 from backsim.studies.case import Case, CaseError
-from backsim.studies.outputs import json_text
+from backsim.studies.outputs import field_units, json_text
 from backsim.studies.sweep.design import KEY_COLUMNS, STATUS_COLUMNS, Design, SweepVariant
-from backsim.studies.sweep.evaluate import ChunkOutcome, file_sha256
+from backsim.studies.sweep.evaluate import ChunkOutcome
 
 __all__ = [
     "FORMAT",
@@ -204,11 +204,7 @@ def _units_of(path: Path) -> dict[str, str]:
     """The units of the columns of the Parquet file ``path`` (its fields' metadata)."""
     import pyarrow.parquet as pq
 
-    out = {}
-    for f in pq.read_schema(path):
-        if f.metadata and b"unit" in f.metadata:
-            out[f.name] = f.metadata[b"unit"].decode()
-    return out
+    return field_units(pq.read_schema(path))
 
 
 def _read_parts(out: Path) -> tuple[Any, dict[str, str]]:

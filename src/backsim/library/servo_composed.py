@@ -38,7 +38,6 @@ from backsim.library.hydraulics import DifferentialCylinder, PressureSource, Ser
 from backsim.library.mechanics import LoadForce, Mass, StribeckFriction
 from backsim.library.servo import ENERGY_FLOWS, declare_parameters
 from backsim.model.component import Component
-from backsim.model.variables import Variable
 
 __all__ = ["ServoDrive"]
 
@@ -119,22 +118,22 @@ class ServoDrive(Component):
 
         # top-level aliases with the flat model's names ---------------------------------
         cyl, valve = self.cylinder, self.valve
-        self.x_p = self._alias("x_p", cyl.x_p, "piston position")
-        self.v_p = self._alias("v_p", cyl.v_p, "piston velocity")
-        self.p_A = self._alias("p_A", cyl.p_A, "pressure in chamber A")
-        self.p_B = self._alias("p_B", cyl.p_B, "pressure in chamber B")
-        self.x_V = self._alias("x_V", valve.x_V, "valve opening")
-        self.w_V = self._alias("w_V", valve.w_V, "spool velocity")
-        self.Q_A = self._alias("Q_A", cyl.Q_A, "flow into A")
-        self.Q_B = self._alias("Q_B", cyl.Q_B, "flow into B")
-        self.Q_S = self._alias("Q_S", self.supply.Q, "flow from the supply")
-        self.Q_T = self._alias("Q_T", self.tank.Q, "flow to the tank")
-        self.Q_Li = self._alias("Q_Li", cyl.Q_Li, "internal leakage B -> A")
-        self.F_f = self._alias("F_f", self.friction.F_f, "friction force")
-        self.C_hA = self._alias("C_hA", cyl.C_hA, "hydraulic capacity A")
-        self.C_hB = self._alias("C_hB", cyl.C_hB, "hydraulic capacity B")
-        self.P_throttle = self._alias("P_throttle", valve.P_throttle, "throttling power")
-        self.E_kinetic = self._alias("E_kinetic", self.mass.E_kinetic, "kinetic energy")
+        self.x_p = self.alias("x_p", cyl.x_p, "piston position")
+        self.v_p = self.alias("v_p", cyl.v_p, "piston velocity")
+        self.p_A = self.alias("p_A", cyl.p_A, "pressure in chamber A")
+        self.p_B = self.alias("p_B", cyl.p_B, "pressure in chamber B")
+        self.x_V = self.alias("x_V", valve.x_V, "valve opening")
+        self.w_V = self.alias("w_V", valve.w_V, "spool velocity")
+        self.Q_A = self.alias("Q_A", cyl.Q_A, "flow into A")
+        self.Q_B = self.alias("Q_B", cyl.Q_B, "flow into B")
+        self.Q_S = self.alias("Q_S", self.supply.Q, "flow from the supply")
+        self.Q_T = self.alias("Q_T", self.tank.Q, "flow to the tank")
+        self.Q_Li = self.alias("Q_Li", cyl.Q_Li, "internal leakage B -> A")
+        self.F_f = self.alias("F_f", self.friction.F_f, "friction force")
+        self.C_hA = self.alias("C_hA", cyl.C_hA, "hydraulic capacity A")
+        self.C_hB = self.alias("C_hB", cyl.C_hB, "hydraulic capacity B")
+        self.P_throttle = self.alias("P_throttle", valve.P_throttle, "throttling power")
+        self.E_kinetic = self.alias("E_kinetic", self.mass.E_kinetic, "kinetic energy")
 
         # energies ----------------------------------------------------------------------
         powers = {
@@ -150,22 +149,4 @@ class ServoDrive(Component):
             meter = EnergyMeter(meter_name)
             self.add(meter)
             self.equations((meter.P == powers[key]).named(f"{key}: power of {text}"))
-            setattr(self, key, self._alias(key, meter.E, text))
-
-    def _alias(self, name: str, target: Variable, description: str) -> Variable:
-        """A top-level variable ``name`` equal to the component variable ``target``.
-
-        It copies the target's unit, nominal, start and limits, so that the limits are
-        reported under the flat model's name whichever of the two the compiler keeps.
-        """
-        var = self.variable(
-            name,
-            unit=target.unit,
-            nominal=target.nominal,
-            start=target.start,
-            min=target.min,
-            max=target.max,
-            description=description,
-        )
-        self.equations((var == target).named(f"{name} is {target.name}"))
-        return var
+            setattr(self, key, self.alias(key, meter.E, text))

@@ -135,6 +135,28 @@ class Component:
                     )
         self._connections.append((a, b))
 
+    def alias(self, name: str, target: Variable, description: str = "") -> Variable:
+        """A variable ``name`` of this component equal to ``target``, a variable of a
+        sub-component: ``name == target``.
+
+        It takes the target's unit, nominal, start and limits, so that a limit is reported
+        under this name whichever of the two the compiler keeps, and costs nothing (the
+        compiler eliminates alias equations). Use it to give a composed model the names an
+        engineer works with (``x`` for ``slide.s``) and to keep them the same as a flat
+        model's. ``description`` defaults to the target's.
+        """
+        var = self.variable(
+            name,
+            unit=target.unit,
+            nominal=target.nominal,
+            start=target.start,
+            min=target.min,
+            max=target.max,
+            description=description or target.description,
+        )
+        self.equations((var == target).named(f"{name} is {target.name}"))
+        return var
+
     def bind(self, variable: Variable, signal: Signal) -> None:
         """Drive ``variable`` by a known signal (used by source blocks)."""
         self._bindings.append((variable, signal))

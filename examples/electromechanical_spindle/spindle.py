@@ -47,7 +47,8 @@ PARAMETERS = {
 }
 
 ENERGY_FLOWS = EnergyFlows(
-    energy_in="E_el",
+    energy_in="E_drawn",
+    regenerated="E_regen",
     energy_out="E_mech",
     losses={
         "copper": "E_copper",

@@ -49,13 +49,20 @@ class EnergyFlowError(BacksimError, ValueError):
 @dataclass(frozen=True)
 class EnergyBalance:
     """Energies [J] over ``[start, end]`` [s]: drawn (``energy_in``), delivered
-    (``energy_out``, None if none is metered) and lost by kind (``losses``)."""
+    (``energy_out``, None if none is metered), lost by kind (``losses``) and sent back
+    to the supply (``regenerated``, None where the drive cannot send energy back)."""
 
     start: float
     end: float
     energy_in: float
     energy_out: float | None
     losses: Mapping[str, float]
+    regenerated: float | None = None
+
+    @property
+    def net_energy_in(self) -> float:
+        """``energy_in - regenerated`` [J]: what the supply gave, less what came back."""
+        return self.energy_in - (self.regenerated or 0.0)
 
     @property
     def losses_total(self) -> float:
@@ -64,15 +71,16 @@ class EnergyBalance:
 
     @property
     def unaccounted(self) -> float:
-        """``energy_in - energy_out - losses_total`` [J]: what the listed kinds miss."""
-        return self.energy_in - (self.energy_out or 0.0) - self.losses_total
+        """``energy_in - regenerated - energy_out - losses_total`` [J]: what the listed
+        kinds miss."""
+        return self.net_energy_in - (self.energy_out or 0.0) - self.losses_total
 
     @property
     def efficiency(self) -> float | None:
-        """``energy_out / energy_in`` [-], None where undefined."""
-        if self.energy_out is None or not self.energy_in > 0.0:
+        """``energy_out / (energy_in - regenerated)`` [-], None where undefined."""
+        if self.energy_out is None or not self.net_energy_in > 0.0:
             return None
-        return self.energy_out / self.energy_in
+        return self.energy_out / self.net_energy_in
 
     def to_dict(self) -> dict[str, object]:
         """Plain data, SI units in the keys."""
@@ -81,6 +89,8 @@ class EnergyBalance:
             "end_s": self.end,
             "energy_in_J": self.energy_in,
             "energy_out_J": self.energy_out,
+            "regenerated_J": self.regenerated,
+            "net_energy_in_J": self.net_energy_in,
             "losses_J": dict(self.losses),
             "losses_total_J": self.losses_total,
             "unaccounted_J": self.unaccounted,
@@ -92,7 +102,8 @@ class EnergyBalance:
         data = self.to_dict()
         losses = data.pop("losses_J")
         assert isinstance(losses, dict)
-        out = {k: data[k] for k in ("start_s", "end_s", "energy_in_J", "energy_out_J")}
+        keys = ("start_s", "end_s", "energy_in_J", "regenerated_J", "net_energy_in_J")
+        out = {k: data[k] for k in (*keys, "energy_out_J")}
         out.update({f"loss_{kind}_J": value for kind, value in losses.items()})
         out.update({k: data[k] for k in ("losses_total_J", "unaccounted_J", "efficiency")})
         return out
@@ -106,7 +117,7 @@ def _delta(result: Result, name: str, start: float, end: float) -> float:
 
 def energy_balance(result: Result, flows: EnergyFlows, start: float, end: float) -> EnergyBalance:
     """The balance of ``flows`` in ``result`` over ``[start, end]`` [s]."""
-    out = flows.energy_out
+    out, back = flows.energy_out, flows.regenerated
     return EnergyBalance(
         start=start,
         end=end,
@@ -115,6 +126,7 @@ def energy_balance(result: Result, flows: EnergyFlows, start: float, end: float)
         losses=MappingProxyType(
             {kind: _delta(result, var, start, end) for kind, var in flows.losses.items()}
         ),
+        regenerated=None if back is None else _delta(result, back, start, end),
     )
 
 
@@ -169,6 +181,11 @@ class EnergySummary:
         rows: list[tuple[str, list[float | None], str]] = [
             ("energy in [J]", [b.energy_in for b in columns.values()], "{:.6g}"),
         ]
+        if self.total.regenerated is not None:
+            rows.append(("regenerated [J]", [b.regenerated for b in columns.values()], "{:.6g}"))
+            rows.append(
+                ("net energy in [J]", [b.net_energy_in for b in columns.values()], "{:.6g}")
+            )
         if self.total.energy_out is not None:
             rows.append(("energy out [J]", [b.energy_out for b in columns.values()], "{:.6g}"))
         rows += [

@@ -230,6 +230,7 @@ class Result(Mapping[str, np.ndarray]):
         energy_in: str | None = None,
         energy_out: str | None = None,
         losses: Mapping[str, str] | None = None,
+        regenerated: str | None = None,
     ) -> EnergySummary:
         """Energies drawn, delivered and lost [J], with the efficiency, over the whole
         run and per phase, and the limit violations, each naming its phases.
@@ -241,11 +242,13 @@ class Result(Mapping[str, np.ndarray]):
             (``("1.2 s", "1600 ms")``), start < end, within the run. A bound that is an
             output point is read exactly (give the bounds to ``build(output_times=...)``);
             one that is not is interpolated, and ``notes`` says so.
-        energy_in, energy_out, losses:
-            Cumulated energy variables [J]: the energy drawn, the energy delivered and
-            the losses by kind (kind -> variable). Each one left out is the one the model
-            declares (:class:`~backsim.model.energy.EnergyFlows` in a component's
-            ``energy_flows``, such as the servo drives of :mod:`backsim.library`).
+        energy_in, energy_out, losses, regenerated:
+            Cumulated energy variables [J]: the energy drawn, the energy delivered, the
+            losses by kind (kind -> variable) and the energy sent back to the supply
+            (a regenerating drive: ``energy_in - regenerated = energy_out + losses``).
+            Each one left out is the one the model declares
+            (:class:`~backsim.model.energy.EnergyFlows` in a component's ``energy_flows``,
+            such as the servo drives of :mod:`backsim.library`).
 
         Returns
         -------
@@ -273,6 +276,7 @@ class Result(Mapping[str, np.ndarray]):
             energy_in or (declared.energy_in if declared else ""),
             energy_out if energy_out is not None else (declared.energy_out if declared else None),
             losses if losses is not None else (declared.losses if declared else {}),
+            regenerated or (declared.regenerated if declared else None),
         )
         windows = self._windows(phases or {})
         return energy_summary(self, flows, windows, self.violations(windows))

@@ -10,6 +10,7 @@ import pytest
 import backsim as bs
 from backsim.library.electrical import (
     Capacitor,
+    ConstantVoltage,
     CurrentSensor,
     CurrentSource,
     DCLink,
@@ -118,6 +119,37 @@ def test_rc_charge_matches_closed_form(output_step):
     np.testing.assert_allclose(res["vc.v"], v, rtol=1e-7, atol=1e-9)
     np.testing.assert_allclose(res["C.i"], U / R * np.exp(-t / (R * C)), rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(res["C.E_electric"], 0.5 * C * v**2, rtol=1e-7, atol=1e-9)
+
+
+class SupplyIntoRC(Component):
+    """Constant supply -- resistor -- capacitor -- ground: the supply delivers the
+    charge C*U at the voltage U, half of it dissipated in R, half stored in C."""
+
+    def __init__(self):
+        super().__init__("supplied")
+        self.ground = self.add(Ground("ground"))
+        self.supply = self.add(ConstantVoltage("supply", U))
+        self.R = self.add(Resistor("R", R))
+        self.C = self.add(Capacitor("C", C, fixed=True))
+        self.meter = self.add(EnergyMeter("meter"))
+        self.connect(self.ground.p, self.supply.n)
+        self.connect(self.supply.p, self.R.p)
+        self.connect(self.R.n, self.C.p)
+        self.connect(self.C.n, self.ground.p)
+        self.equations(self.meter.P == self.supply.P)
+
+
+def test_constant_voltage_supply_charges_a_capacitor():
+    res = bs.build(bs.Model(SupplyIntoRC()), 0.2, output_step=0.01, rtol=1e-11, atol=1e-12).run()
+    t = res.time
+    np.testing.assert_allclose(res["C.v"], U * (1.0 - np.exp(-t / (R * C))), rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(res["supply.v"], U)
+    # Delivered: U times the charge C*v(t); stored: C*v^2/2. The rest is the resistor's
+    # integral of U^2/R*exp(-2t/RC): C*U^2*(1 - exp(-2T/RC))/2.
+    v = res["C.v"]
+    np.testing.assert_allclose(res["meter.E"], C * U * v, rtol=1e-7, atol=1e-9)
+    lost = res["meter.E"][-1] - res["C.E_electric"][-1]
+    assert lost == pytest.approx(0.5 * C * U**2 * (1.0 - math.exp(-0.4 / (R * C))), rel=1e-7)
 
 
 class Divider(Component):

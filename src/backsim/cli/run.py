@@ -26,7 +26,7 @@ from backsim.cli.options import (
 )
 from backsim.cli.printing import displayed, notes, print_written, table
 from backsim.formatting import fixed, scale_of, with_unit
-from backsim.studies.case import Case, load_case, same_dimension
+from backsim.studies.case import Case, load_case
 from backsim.studies.compare import COMPARE
 from backsim.studies.evaluate import CompareOutcome, EnergyBalance, VariantRun
 
@@ -152,9 +152,13 @@ def print_variant(run: VariantRun, case: Case, out: TextIO) -> None:
 
 
 def _print_peaks(run: VariantRun, case: Case, out: TextIO) -> None:
+    r = case.report
+    # The report's cumulated energies are in the table above. (Not "whatever is in J":
+    # a torque in N.m has the dimension of an energy.)
+    booked = {r.energy_in, r.energy_mech, r.regenerated, *r.losses.values()}
     rows = []
     for p in run.peaks:
-        if same_dimension(p.unit, "J"):  # cumulated energies: see the table above
+        if p.variable in booked:
             continue
         scale = scale_of([p.max, p.min])
         hi, unit = displayed(case, p.variable, p.max, scale)

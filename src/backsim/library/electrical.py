@@ -1,5 +1,6 @@
 """Analog electrical circuits: pins, ground, R, L, C, signal-driven sources, sensors,
-ideal diode and switch, a DC link with braking resistor, and an energy meter.
+ideal diode and switch (event-based and smooth), a DC link with braking resistor, and an
+energy meter.
 
 Sign conventions (Modelica's ``Modelica.Electrical.Analog``): a :class:`Pin` carries the
 electric potential ``v`` [V] (potential) and the current ``i`` [A] (flow), positive when
@@ -19,20 +20,28 @@ simulator stops at each sign change and restarts in the other branch (an event, 
 Modelica tool handles ``IdealDiode``). This keeps the exact on/off characteristic (no
 smoothing parameter that would leak current or distort the closed forms) at the price
 of one event per switching.
+
+:class:`SmoothDiode` and :class:`SmoothSwitch` are the *smooth* variants: the same two
+conductances ``1/Ron`` and ``Goff``, blended by a tanh over a small width instead of
+switched (:func:`blended_conductance`). No event, and differentiable, so that index
+reduction may differentiate them and a chattering switch costs nothing; the price is a
+transition band where the element is neither on nor off.
 """
 
 from __future__ import annotations
 
 from typing import Literal
 
-from backsim.library.energy import EnergyMeter
+from backsim.library.energy import EnergyMeter, split_by_direction
 from backsim.library.mechanics import ParameterLike, shared_parameter
 from backsim.model.component import Component, Connector, ModelError
-from backsim.model.functions import if_else, max
+from backsim.model.expr import Expr, ExprLike
+from backsim.model.functions import if_else, max, tanh
 from backsim.model.variables import NON_NEGATIVE, POSITIVE, Parameter, Variable, der
 
 __all__ = [
     "Capacitor",
+    "ConstantVoltage",
     "CurrentSensor",
     "CurrentSource",
     "DCLink",
@@ -44,9 +53,12 @@ __all__ = [
     "Pin",
     "PowerSensor",
     "Resistor",
+    "SmoothDiode",
+    "SmoothSwitch",
     "TwoPin",
     "VoltageSensor",
     "VoltageSource",
+    "blended_conductance",
 ]
 
 
@@ -213,6 +225,25 @@ class VoltageSource(TwoPin):
         self.equations((self.P == -self.v * self.i).named("delivered power"))
 
 
+class ConstantVoltage(TwoPin):
+    """Ideal constant voltage source, a supply (Modelica ``Sources.ConstantVoltage``).
+
+    ``v = V`` [V] (``p`` the + terminal), whatever current the circuit takes or gives
+    back: a supply that accepts regenerated energy (a battery, an active front end).
+    ``P = -v*i`` [W]: the power delivered to the circuit (negative while the circuit
+    sends energy back). ``V`` [V] > 0.
+    """
+
+    def __init__(self, name: str, V: ParameterLike):
+        super().__init__(name, "constant voltage source")
+        self.V = shared_parameter(self, "V", V, unit="V", description="voltage", domain=POSITIVE)
+        self.P = self.variable("P", unit="W", nominal=10.0, description="delivered power")
+        self.equations(
+            (self.v == self.V).named("supply voltage"),
+            (self.P == -self.v * self.i).named("delivered power"),
+        )
+
+
 class CurrentSource(TwoPin):
     """Ideal current source driven by a signal (Modelica ``Sources.SignalCurrent``).
 
@@ -355,6 +386,95 @@ class IdealSwitch(TwoPin):
         )
 
 
+def blended_conductance(Ron: ExprLike, Goff: ExprLike, x: ExprLike) -> Expr:
+    """``Goff + (1/Ron - Goff)*(1 + tanh(x))/2`` [S]: the conductance of a smooth
+    switching element at the dimensionless distance ``x`` from its switching point.
+
+    ``1/Ron`` (on) for ``x >> 1``, ``Goff`` (off) for ``x << -1``, their mean at
+    ``x = 0``. The weight of the on conductance, ``(1 + tanh(x))/2``, differs from 1 (0)
+    by about ``exp(-2*|x|)``: 1 % at ``|x| = 2.3``, 1e-6 at ``|x| = 6.9``. On, that is
+    the relative error; off, the remaining ``exp(2*x)/Ron`` adds to ``Goff``, relatively
+    ``1/(Ron*Goff)`` times more. ``Ron`` [Ohm] > 0, ``Goff`` [S] >= 0.
+    """
+    return Goff + (1.0 / Ron - Goff) * (1.0 + tanh(x)) / 2.0
+
+
+class SmoothDiode(TwoPin):
+    """Diode with a smooth on/off characteristic (no event; compare :class:`IdealDiode`).
+
+    Equation (:func:`blended_conductance`)::
+
+        i = v*(Goff + (1/Ron - Goff)*(1 + tanh(v/V_smooth))/2)        [A]
+
+    so ``i = v/Ron`` forward (``v >> V_smooth``), ``i = Goff*v`` in reverse (``v <<
+    -V_smooth``), and ``i = 0`` at ``v = 0``. The element is passive everywhere
+    (``P_loss = v*i = v^2*G >= 0`` [W]). Around ``v = 0``, within a few ``V_smooth``
+    [V] > 0, it conducts both ways (``1/(2*Ron)`` at ``v = 0``): choose ``V_smooth``
+    well below the reverse voltage it must block. Defaults: ``Ron = 1e-5``, ``Goff =
+    1e-5`` (as :class:`IdealDiode`), ``V_smooth = 1e-3``.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        Ron: ParameterLike = 1e-5,
+        Goff: ParameterLike = 1e-5,
+        V_smooth: ParameterLike = 1e-3,
+    ):
+        super().__init__(name, "smooth diode")
+        self.Ron, self.Goff = _conductance_parameters(self, Ron, Goff)
+        self.V_smooth = shared_parameter(
+            self, "V_smooth", V_smooth, unit="V", description="transition width", domain=POSITIVE
+        )
+        self.P_loss = self.variable(
+            "P_loss", unit="W", nominal=10.0, description="dissipated power"
+        )
+        G = blended_conductance(self.Ron, self.Goff, self.v / self.V_smooth)
+        self.equations(
+            (self.i == G * self.v).named("smooth diode characteristic"),
+            (self.P_loss == self.v * self.i).named("diode power loss"),
+        )
+
+
+class SmoothSwitch(TwoPin):
+    """Switch controlled by a signal, with a smooth on/off transition (no event;
+    compare :class:`IdealSwitch`).
+
+    Signal input ``control`` [1], closed for ``control > 0.5``. Equation
+    (:func:`blended_conductance`)::
+
+        i = v*(Goff + (1/Ron - Goff)*(1 + tanh((control - 0.5)/c_smooth))/2)   [A]
+
+    ``Ron`` [Ohm] > 0, ``Goff`` [S] >= 0 (defaults 1e-5, as :class:`IdealSwitch`),
+    ``c_smooth`` [1] > 0 the width of the transition in the control (default 0.01: a
+    control of 0 or 1 is off or on to machine precision). ``P_loss = v*i`` [W] >= 0.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        Ron: ParameterLike = 1e-5,
+        Goff: ParameterLike = 1e-5,
+        c_smooth: ParameterLike = 0.01,
+    ):
+        super().__init__(name, "smooth switch")
+        self.Ron, self.Goff = _conductance_parameters(self, Ron, Goff)
+        self.c_smooth = shared_parameter(
+            self, "c_smooth", c_smooth, unit="1", description="transition width", domain=POSITIVE
+        )
+        self.control = self.input(
+            "control", unit="1", nominal=1.0, description="closed where > 0.5"
+        )
+        self.P_loss = self.variable(
+            "P_loss", unit="W", nominal=10.0, description="dissipated power"
+        )
+        G = blended_conductance(self.Ron, self.Goff, (self.control - 0.5) / self.c_smooth)
+        self.equations(
+            (self.i == G * self.v).named("smooth switch characteristic"),
+            (self.P_loss == self.v * self.i).named("switch power loss"),
+        )
+
+
 class DCLink(TwoPin):
     """DC link: a stiff supply ``U_dc`` [V] that cannot take energy back, and a braking
     resistor ``R_brake`` [Ohm] that takes it instead (average-value brake chopper).
@@ -420,27 +540,17 @@ class ElectricalEnergyMeter(PowerSensor):
         regen.E = integral of P_regen                          [J]  energy it sent back
 
     so that ``net.E = drawn.E - regen.E``. The three integrals are
-    :class:`~backsim.library.energy.EnergyMeter` sub-components; the kinks of ``max`` at
+    :class:`~backsim.library.energy.EnergyMeter` sub-components, the split by direction
+    that of :func:`~backsim.library.energy.split_by_direction`; the kinks of ``max`` at
     ``P = 0`` are events. ``nominal`` [J] scales the energies for the solver.
     """
 
     def __init__(self, name: str, *, nominal: float = 1e3):
         super().__init__(name)
         self.description = "electrical energy meter"
-        self.P_drawn: Variable = self.output(
-            "P_drawn", unit="W", nominal=10.0, description="power drawn by the load"
-        )
-        self.P_regen: Variable = self.output(
-            "P_regen", unit="W", nominal=10.0, description="power returned by the load"
-        )
         self.net = EnergyMeter("net", nominal=nominal)
-        self.drawn = EnergyMeter("drawn", nominal=nominal)
-        self.regen = EnergyMeter("regen", nominal=nominal)
-        self.equations(
-            (self.P_drawn == max(self.P, 0.0)).named("drawn power"),
-            (self.P_regen == max(-self.P, 0.0)).named("regenerated power"),
+        self.add(self.net)
+        self.connect(self.P, self.net.P)
+        self.P_drawn, self.P_regen, self.drawn, self.regen = split_by_direction(
+            self, self.P, nominal=nominal
         )
-        power = (self.P, self.P_drawn, self.P_regen)
-        for signal, meter in zip(power, (self.net, self.drawn, self.regen), strict=True):
-            self.add(meter)
-            self.connect(signal, meter.P)

@@ -58,7 +58,7 @@ def test_cart_force_without_effect_on_a_hanging_load_is_refused() -> None:
     model = bs.Model(CartWithLoad()).prescribe(
         "x_L", Filter(Step(1.0, start_time=0.1), order=4, f_cut=1.0)
     )
-    sim = bs.build(model, 2.0, init="start")
+    sim = bs.build(model, 2.0, init="start", check_units=False)  # masses: plain numbers
     with pytest.raises(NotInvertibleError) as err:
         sim.run()
     text = str(err.value)

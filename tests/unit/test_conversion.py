@@ -92,7 +92,10 @@ def test_mass_matrix_crane_is_flat_with_relative_degree_four() -> None:
     model = bs.Model(MassMatrixCrane()).prescribe(
         "x_L", Filter(Step(1.0, start_time=0.1), order=4, f_cut=1.0)
     )
-    sim = bs.build(model, 5.0, output_step=1e-2, init="start", rtol=1e-10, atol=1e-12)
+    # Masses and lengths are plain numbers here (dimensionless factors): no units check.
+    sim = bs.build(
+        model, 5.0, output_step=1e-2, init="start", rtol=1e-10, atol=1e-12, check_units=False
+    )
     report = sim.compilation.report()
     assert report["differentiated"]["x_L"]["relative_degree"] == 4
     assert report["states"] == []
@@ -106,8 +109,14 @@ def test_mass_matrix_crane_is_flat_with_relative_degree_four() -> None:
 
 
 def test_floating_capacitor_runs_forward_with_one_state() -> None:
-    sim = bs.build(
-        bs.Model(FloatingCapacitor()), 1.0, init="start", output_step=1e-3, rtol=1e-10, atol=1e-12
+    sim = bs.build(  # C, R1, R2 and the source's 5 V are plain numbers: no units check
+        bs.Model(FloatingCapacitor()),
+        1.0,
+        init="start",
+        output_step=1e-3,
+        rtol=1e-10,
+        atol=1e-12,
+        check_units=False,
     )
     report = sim.compilation.report()
     assert len(report["states"]) == 1

@@ -266,6 +266,7 @@ def test_compile_model_times_each_pass_in_order():
     compilation = compile_model(bs.Model(CartesianPendulum()))
     assert list(compilation.timings) == [
         "flatten",
+        "units",
         "aliases",
         "modes",
         "structure",

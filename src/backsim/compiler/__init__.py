@@ -4,7 +4,7 @@ One module per pass, each a function from one plain data structure to the next
 (:mod:`backsim.compiler.ir`); :mod:`backsim.compiler.pipeline` lists them in order and
 :func:`compile_model` walks them::
 
-    flatten -> eliminate_aliases -> lock_modes -> check_structure
+    flatten -> check_dimensions -> eliminate_aliases -> lock_modes -> check_structure
     -> reduce_index (checked numerically, with conversions: convert_cancellations)
     -> check_derivative_counts -> check_smoothness -> select_states -> sort_blocks
     -> generate
@@ -20,9 +20,16 @@ from backsim.compiler.blt import sort_blocks
 from backsim.compiler.codegen import generate
 from backsim.compiler.compilation import Compilation
 from backsim.compiler.conversion import Cancellation, convert_cancellations
+from backsim.compiler.dimensions import check_dimensions
 from backsim.compiler.discontinuities import lock_modes
 from backsim.compiler.dummy_derivatives import select_states
-from backsim.compiler.errors import BuildError, DerivativeError, StructuralError
+from backsim.compiler.errors import (
+    BuildError,
+    DerivativeError,
+    DimensionError,
+    StructuralError,
+    UnitDeclarationError,
+)
 from backsim.compiler.flatten import flatten
 from backsim.compiler.pantelides import check_derivative_counts, reduce_index
 from backsim.compiler.pipeline import PASSES, Build, reselect_states
@@ -35,7 +42,10 @@ __all__ = [
     "BuildError",
     "StructuralError",
     "DerivativeError",
+    "DimensionError",
+    "UnitDeclarationError",
     "flatten",
+    "check_dimensions",
     "eliminate_aliases",
     "lock_modes",
     "check_structure",
@@ -50,7 +60,9 @@ __all__ = [
 ]
 
 
-def compile_model(model: Model, *, init: str = "steady", t0: float = 0.0) -> Compilation:
+def compile_model(
+    model: Model, *, init: str = "steady", t0: float = 0.0, check_units: bool = True
+) -> Compilation:
     """Run every pass on ``model`` (:data:`backsim.compiler.pipeline.PASSES`, in order).
 
     Parameters
@@ -63,6 +75,10 @@ def compile_model(model: Model, *, init: str = "steady", t0: float = 0.0) -> Com
         values).
     t0:
         Start time [s].
+    check_units:
+        Read every unit and check each equation for dimensional consistency
+        (:mod:`backsim.compiler.dimensions`); False skips that for a legacy model whose
+        units are wrong or unreadable.
 
     Returns
     -------
@@ -73,9 +89,10 @@ def compile_model(model: Model, *, init: str = "steady", t0: float = 0.0) -> Com
     BuildError
         The model cannot be compiled; the message says where and what to do (its
         subclasses :class:`StructuralError`, :class:`DerivativeError` and others say
-        which kind of problem).
+        which kind of problem: :class:`DimensionError` and
+        :class:`UnitDeclarationError` for the units).
     """
-    build = Build(model, init, t0)
+    build = Build(model, init, t0, check_units=check_units)
     for step in PASSES:
         step.apply(build)
     return Compilation(build.compiled, build.timings, build.findings, build.cancellations)

@@ -14,6 +14,8 @@ __all__ = [
     "StructuralError",
     "DerivativeError",
     "StateSelectionError",
+    "DimensionError",
+    "UnitDeclarationError",
     "GraphError",
     "NonFiniteMatrixError",
     "raised_outside",
@@ -59,6 +61,16 @@ class DerivativeError(BuildError):
 
 class StateSelectionError(BuildError):
     """No valid dummy-derivative selection at the initial point."""
+
+
+class DimensionError(BuildError):
+    """Equations whose terms have different physical dimensions (``k*v`` where ``k*x``
+    was meant); the message names each equation, both dimensions and the units declared."""
+
+
+class UnitDeclarationError(BuildError):
+    """A variable or parameter declares a unit backsim cannot read (``unit="banana"``);
+    the message names each, its component, the unit and the closest spelling."""
 
 
 def raised_outside(err: BaseException) -> bool:

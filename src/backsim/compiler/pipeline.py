@@ -9,6 +9,8 @@ never with the library's traceback.
 
 ========================  ==========================================================
 ``flatten``               components and connections into one flat equation list
+``units``                 units read, each equation dimensionally consistent (skipped
+                          with ``check_units=False``)
 ``aliases``               ``a = b`` and ``a = -b`` eliminated
 ``modes``                 non-smooth functions locked into modes (events)
 ``structure``             a perfect matching of equations and unknowns, or why not
@@ -32,6 +34,7 @@ from backsim.compiler.aliases import eliminate_aliases
 from backsim.compiler.blt import sort_blocks
 from backsim.compiler.codegen import CompiledModel, generate
 from backsim.compiler.conversion import Cancellation, convert_cancellations
+from backsim.compiler.dimensions import check_dimensions
 from backsim.compiler.discontinuities import lock_modes
 from backsim.compiler.dummy_derivatives import select_states
 from backsim.compiler.errors import BuildError, internal_error_text, raised_outside
@@ -58,6 +61,8 @@ class Build:
     init: str = "steady"
     #: Start time [s]: known signals are evaluated there, pivots proven for t >= t0.
     t0: float = 0.0
+    #: Whether units are read and equations checked for dimensional consistency.
+    check_units: bool = True
     #: Seconds each timed pass took, by its name, in the order they ran.
     timings: dict[str, float] = field(default_factory=dict)
     #: Conversions applied because highest derivatives cancelled (pass 4b).
@@ -95,6 +100,11 @@ class Pass:
 
 def _flatten(build: Build) -> None:
     build.flat = flatten(build.model)
+
+
+def _units(build: Build) -> None:
+    if build.check_units:
+        check_dimensions(build.flat)
 
 
 def _aliases(build: Build) -> None:
@@ -136,6 +146,7 @@ def _codegen(build: Build) -> None:
 #: The passes in the order :func:`backsim.compiler.compile_model` runs them.
 PASSES: tuple[Pass, ...] = (
     Pass("flatten", _flatten),
+    Pass("units", _units),
     Pass("aliases", _aliases),
     Pass("modes", _modes),
     Pass("structure", _structure),

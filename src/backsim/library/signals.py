@@ -32,6 +32,7 @@ Step                0                           the value
 Ramp, PWL, Table    1                           the slope
 Table, sampled      0                           none: no breakpoints (see Table)
 Spline              2                           the third derivative (at knots)
+Spline, m ders      m                           ``y^(m+1)`` (at knots)
 Gain(s)             s.supplies
 Sum(s1, s2, ...)    min(s_i.supplies)
 Filter(s, order)    order + s.supplies          ``y^(order + s.supplies)``
@@ -61,6 +62,7 @@ from backsim.library.filters import (
     SecondOrderSection,
     design_lowpass,
 )
+from backsim.library.hermite import hermite_function
 from backsim.model.arguments import check_integer, check_real
 from backsim.model.errors import ModelError
 from backsim.model.signal import Signal, segment_time
@@ -1276,49 +1278,71 @@ class Filter(Signal):
 
 
 class Spline(Signal):
-    """A smooth interpolation of samples: cubic B-splines between jumps.
+    """An exact interpolation of samples, and of their derivatives where given.
 
     ``times`` increase; a time given twice marks a jump (left then right limit), as
-    results record at source discontinuities, and splits the samples into pieces, each a
-    C2 cubic B-spline (linear if it has fewer than 4 samples), constant outside. Use it to
-    feed a backward result into a forward simulation: ``Spline.from_result(res, "u")``.
-    Supplies 2 derivatives, exact for the spline. ``times`` [s] (numbers in s or
-    quantities), ``values`` plain numbers in the unit of the driven variable.
+    results record at source breakpoints and events, and splits the samples into pieces,
+    constant outside. Each piece passes through every sample: values only, it is the C2
+    cubic spline with not-a-knot ends (CasADi's ``bspline`` interpolant; linear if the
+    piece has fewer than 4 samples), ``supplies = 2``, error ``O(h^4)``. With
+    ``derivatives = [y', ..., y^(m)]`` at the same times, it is the Hermite interpolant of
+    degree ``2m + 1`` (:mod:`backsim.library.hermite`), which also takes the m
+    derivatives given at every sample: C^m, ``supplies = m``, error ``O(h^(2m + 2))``.
+    Use it to feed a backward result into a forward simulation:
+    ``Spline.from_result(res, "u")``. ``times`` [s] (numbers in s or quantities),
+    ``values`` plain numbers in the unit of the driven variable, ``y^(k)`` in that unit
+    per s^k.
     """
 
     supplies = 2
 
-    def __init__(self, times: Sequence[float], values: Sequence[float], name: str = "samples"):
+    def __init__(
+        self,
+        times: Sequence[float],
+        values: Sequence[float],
+        name: str = "samples",
+        *,
+        derivatives: Sequence[Sequence[float] | np.ndarray] = (),
+    ):
         t = _samples("times", times, "s")
         v = _samples("values", values, None)
-        if t.shape != v.shape or t.size < 2:
-            raise ModelError("Spline: times and values must be arrays of the same length >= 2")
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
-            raise ModelError("Spline: times and values must be finite")
+        ders = [_samples(f"derivatives[{j}]", d, None) for j, d in enumerate(derivatives)]
+        if t.shape != v.shape or t.size < 2 or any(d.shape != t.shape for d in ders):
+            raise ModelError(
+                "Spline: times, values and each derivative must be arrays of one length >= 2"
+            )
+        if not all(np.all(np.isfinite(a)) for a in (t, v, *ders)):
+            raise ModelError("Spline: times, values and derivatives must be finite")
         dt = np.diff(t)
         if np.any(dt < 0) or np.any((dt[1:] == 0) & (dt[:-1] == 0)):
             raise ModelError("Spline: times must increase (a time may repeat once, at a jump)")
         cuts = [0, *(int(i) + 1 for i in np.flatnonzero(dt == 0)), t.size]
         self.name = name
+        self.supplies = len(ders) if ders else 2
         self.pieces: list[tuple[float, float, ca.Function]] = []
         for k, (a, b) in enumerate(itertools.pairwise(cuts)):
-            tk, vk = t[a:b], v[a:b]
-            method = "bspline" if tk.size >= 4 else "linear"
-            if tk.size == 1:
-                tk, vk = np.array([tk[0], tk[0] + 1e-12]), np.array([vk[0], vk[0]])
-            fn = ca.interpolant(f"{_safe(name)}_piece{k}", method, [tk], vk)
-            self.pieces.append((float(tk[0]), float(tk[-1]), fn))
+            columns = [v[a:b], *(d[a:b] for d in ders)]
+            self.pieces.append(_spline_piece(f"{_safe(name)}_piece{k}", t[a:b], columns))
 
     @classmethod
     def from_result(cls, result: Any, name: str) -> Spline:
-        """The spline of variable ``name`` of a simulation result."""
-        return cls(result.time, result[name], name=name)
+        """The spline of variable ``name`` of a simulation result: through its values
+        and the derivatives ``der(name)``, ``der(name,2)``, ... the result carries (the
+        first ones in a row; a backward run records those of its prescribed and
+        differentiated variables). The result's jumps, times recorded twice at source
+        breakpoints and events, are the spline's breakpoints."""
+        ders: list[np.ndarray] = []
+        while (key := _derivative_name(name, len(ders) + 1)) in result:
+            ders.append(result[key])
+        return cls(result.time, result[name], name=name, derivatives=ders)
 
     def derivative(self, k: int, t: ca.SX, t_seg: ca.SX, x: ca.SX) -> ca.SX:
         k = _order_k(k)
         out = ca.SX(0)
         for i, (a, b, fn) in reversed(list(enumerate(self.pieces))):
-            arg = ca.fmin(ca.fmax(t, a), b)
+            # Held outside [a, b]; strict comparisons, so that at a and b themselves
+            # the derivatives are the piece's (fmin/fmax would halve them there).
+            arg = ca.if_else(t < a, a, ca.if_else(t > b, b, t))
             e = fn(arg)
             for _ in range(k):
                 e = ca.jacobian(e, t)
@@ -1330,6 +1354,28 @@ class Spline(Signal):
 
     def describe(self) -> str:
         return f"a spline of the samples of {self.name}"
+
+
+def _spline_piece(
+    name: str, times: np.ndarray, columns: list[np.ndarray]
+) -> tuple[float, float, ca.Function]:
+    """``(first time, last time, y(t))`` of one piece of a :class:`Spline`: the samples'
+    values (``columns[0]``) and derivatives (the rest) between two jumps."""
+    values = columns[0]
+    if times.size == 1:  # one sample between two jumps: its value, held
+        times, values = np.array([times[0], times[0] + 1e-12]), np.array([values[0]] * 2)
+        fn = ca.interpolant(name, "linear", [times], values)
+    elif len(columns) > 1:
+        fn = hermite_function(name, times, columns)
+    else:
+        method = "bspline" if times.size >= 4 else "linear"
+        fn = ca.interpolant(name, method, [times], values)
+    return float(times[0]), float(times[-1]), fn
+
+
+def _derivative_name(name: str, k: int) -> str:
+    """How a result names the k-th time derivative of ``name``: ``der(x)``, ``der(x,2)``."""
+    return f"der({name})" if k == 1 else f"der({name},{k})"
 
 
 def _samples(name: str, seq: object, unit: str | None) -> np.ndarray:

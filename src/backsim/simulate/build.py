@@ -46,6 +46,7 @@ def build(
     max_work: int = 2_000_000,
     watch: str | Iterable[str] = (),
     limits: Mapping[str, tuple[Limit | Amount, Limit | Amount]] | None = None,
+    check_units: bool = True,
     **unknown: object,
 ) -> Simulator:
     """Compile ``model`` and prepare its integrator; returns a reusable simulator.
@@ -64,6 +65,8 @@ def build(
     extremes are located (a name, or several). ``output_times``: times (s or
     quantities) that are always output points, whatever ``output_step``: give the
     phase bounds, and ``result.summary(phases)`` reads the energies there exactly.
+    ``check_units``: read every unit and check each equation for dimensional consistency
+    (False: skipped, for a legacy model; :mod:`backsim.compiler.dimensions`).
     See :class:`SimulationOptions` for the rest.
 
     The defaults differ from a case file's ``[simulation]`` (``rtol`` 1e-6, ``atol``
@@ -85,7 +88,7 @@ def build(
     t_start_s = seconds(t_start, "t_start")
     if limits is not None and not isinstance(limits, Mapping):
         raise BuildError(f"limits must be a mapping {{variable: (lower, upper)}}, got {limits!r}")
-    comp: Compilation = compile_model(model, init=init, t0=t_start_s)
+    comp: Compilation = compile_model(model, init=init, t0=t_start_s, check_units=check_units)
     units = comp.info().get("units", {})
     options = SimulationOptions(
         t_end=seconds(t_end, "t_end"),

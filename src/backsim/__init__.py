@@ -47,6 +47,8 @@ from backsim.model.functions import (
 )
 from backsim.simulate import (
     EnergyFlowError,
+    Linearization,
+    LinearizationError,
     NotInvertibleError,
     ParameterDomainError,
     QuantityError,
@@ -55,6 +57,7 @@ from backsim.simulate import (
     Simulator,
     UnknownNameError,
     build,
+    linearize,
     simulate,
 )
 
@@ -70,6 +73,8 @@ __all__ = [
     "EnergyFlows",
     "Equation",
     "FRACTION",
+    "Linearization",
+    "LinearizationError",
     "Model",
     "ModelError",
     "NON_NEGATIVE",
@@ -93,6 +98,7 @@ __all__ = [
     "der",
     "exp",
     "if_else",
+    "linearize",
     "log",
     "max",
     "min",

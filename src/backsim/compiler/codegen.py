@@ -122,6 +122,12 @@ class CompiledModel:
     invertibility_scale: np.ndarray  # nominal sizes of the columns
     invertibility_used: tuple[str, ...]  # the variables the entries depend on
     invertibility_uses: tuple[tuple[int, ...], ...]  # per row: which of those it uses
+    #: The DAE before the known signals are put in, unscaled, for a linearization with
+    #: respect to them (:mod:`backsim.simulate.linearize`): (t, x_model, z, p, known) ->
+    #: (d(x_model)/dt, alg, the unknown outputs, the switching functions), ``x_model`` the
+    #: first ``n_model_states`` states, ``known`` the values of the known signals in the
+    #: order of the last names of ``output_names``.
+    open_dae: ca.Function
 
     @property
     def parameters(self) -> tuple[ParameterInfo, ...]:
@@ -192,6 +198,7 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
     # contain interpolant calls, which substitute_inplace cannot handle.
     if solved:
         _, ex = ca.substitute_inplace([s for s, _ in solved], [e for _, e in solved], ex, False)
+    open_ex = ex  # before the known signals are put in (open_dae)
     if known_syms:
         ex = ca.substitute(ex, known_syms, known_defs)
     ode = ex[: len(states)]
@@ -230,6 +237,13 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
     )
     _require_computed(
         [(m.text, g) for m, g in zip(flat.modes, g_exprs)], [t, x_all, z_all, p_all], "switch"
+    )
+    n_x, n_xz, n_s = len(states), len(states) + len(residuals), n_g + len(switching)
+    parts = (open_ex[:n_x], open_ex[n_x:n_xz], open_ex[n_xz:n_g], open_ex[n_g:n_s])
+    open_dae = ca.Function(
+        "open_dae",
+        [t, _column(x_model), _column(z_syms), p_all, _column(known_syms)],
+        [_column(part) for part in parts],
     )
     g_fun = ca.Function(
         "switching", [t, x_all, z_all, p_all], [ca.vertcat(*g_exprs) if g_exprs else ca.SX(0, 1)]
@@ -340,6 +354,7 @@ def generate(sorted_model: SortedModel, init: str = "steady") -> CompiledModel:
         state_watch_labels=tuple(select_labels),
         singular_watch_labels=tuple(det_labels),
         **invert,
+        open_dae=open_dae,
     )
 
 
@@ -466,6 +481,11 @@ def _invertibility(
         "invertibility_used": tuple(name for name, _ in used),
         "invertibility_uses": tuple(uses),
     }
+
+
+def _column(items: Sequence[ca.SX]) -> ca.SX:
+    """The column of ``items`` (an empty column for none)."""
+    return ca.vertcat(*items) if len(items) else ca.SX(0, 1)
 
 
 def _require_computed(

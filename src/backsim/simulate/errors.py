@@ -12,6 +12,7 @@ __all__ = [
     "InverseUnstableError",
     "NotInvertibleError",
     "UnknownOptionError",
+    "LinearizationError",
 ]
 
 
@@ -82,3 +83,10 @@ class ResultError(BacksimError, ValueError):
 class UnknownOptionError(BacksimError, TypeError):
     """A keyword that is not an option of the function it was given to (``rtoll=``);
     the message names the closest options."""
+
+
+class LinearizationError(BacksimError, ValueError):
+    """A linearization that cannot be made as asked (:mod:`backsim.simulate.linearize`):
+    an input that no known signal drives, a response that is not proper, no steady state
+    or one that is not unique, a time that is not one of the result. The message names
+    the variable, equation or time and says what to do."""

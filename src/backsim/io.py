@@ -65,6 +65,9 @@ OUTPUT_FILES = frozenset(
     {
         "summary.json",
         "comparison.png",
+        "architecture.csv",
+        "architecture.json",
+        "architecture.png",
         "friction.png",
         "optimum.json",
         "evaluations.csv",
@@ -90,6 +93,7 @@ RUN_FILES = frozenset(
         "partial_timeseries.csv",
         "duty_cycle.png",
         "valve.png",
+        "drive.png",
     }
 )
 #: The longest name accepted for a file or folder made from a user's name.
@@ -152,13 +156,20 @@ def name_problem(name: str) -> str | None:
 
 def is_output_file(relative: str) -> bool:
     """True if ``relative`` names a file backsim writes: one of :data:`OUTPUT_FILES` at
-    the top of the folder, or ``NAME/FILE`` with NAME a valid name and FILE one of
-    :data:`RUN_FILES`. Only such files are ever removed (a folder's record of its files
-    could have been edited)."""
+    the top of the folder; ``NAME/FILE`` with NAME a valid name and FILE one of
+    :data:`RUN_FILES` (a variant's files) or of :data:`OUTPUT_FILES` (the files of one
+    case of an architecture comparison); or ``CASE/NAME/FILE`` with FILE one of
+    :data:`RUN_FILES` (a variant of such a case). Only such files are ever removed (a
+    folder's record of its files could have been edited)."""
     parts = relative.split("/")
-    if len(parts) == 1:
-        return parts[0] in OUTPUT_FILES
-    return len(parts) == 2 and name_problem(parts[0]) is None and parts[1] in RUN_FILES
+    *folders, name = parts
+    if len(folders) > 2 or any(name_problem(f) is not None for f in folders):
+        return False
+    if len(folders) == 0:
+        return name in OUTPUT_FILES
+    if len(folders) == 1:
+        return name in RUN_FILES or name in OUTPUT_FILES
+    return name in RUN_FILES
 
 
 def inside(root: Path, relative: str | Path) -> Path:

@@ -114,10 +114,14 @@ def print_header(study: CompareOutcome, out: TextIO) -> None:
 
 def energy_rows(case: Case, columns: Sequence[EnergyBalance]) -> list[list[str]]:
     """Table rows of the energies [the unit of the case's energy_in] of the balances
-    ``columns``: in, mechanical out, each kind of loss, their total, what they leave
-    unaccounted, efficiency [%] (the rows the case's ``[report]`` defines)."""
+    ``columns``: in, regenerated and net in (a drive that sends energy back), mechanical
+    out, each kind of loss, their total, what they leave unaccounted, efficiency [%] (the
+    rows the case's ``[report]`` defines)."""
     unit = case.unit(case.report.energy_in)
     rows = [[f"energy in [{unit}]", *(fixed(b.energy_in) for b in columns)]]
+    if case.report.regenerated is not None:
+        rows.append([f"regenerated [{unit}]", *(fixed(b.regenerated) for b in columns)])
+        rows.append([f"net energy in [{unit}]", *(fixed(b.net_energy_in) for b in columns)])
     if case.report.energy_mech is not None:
         rows.append([f"mechanical out [{unit}]", *(fixed(b.energy_out) for b in columns)])
     for kind in case.report.losses:

@@ -6,9 +6,11 @@ evaluate.evaluate`), and the output folder gets
 
 - ``NAME/timeseries.csv`` and ``NAME/timeseries.parquet`` for each variant ``NAME``
   (every variable over time, SI units in the header or the field metadata);
-- PNG figures, unless ``figures=False``: ``NAME/duty_cycle.png`` (if the case asks for
-  it) and ``NAME/valve.png`` per variant, ``friction.png`` (if the case has a
-  ``[figures] friction`` entry) and ``comparison.png`` (two variants or more);
+- PNG figures, unless ``figures=False``: ``NAME/duty_cycle.png`` (if the case shows
+  duty-cycle variables) and ``NAME/valve.png`` (a case that names a valve or
+  pressures) or ``NAME/drive.png`` (freed inputs, limited variables, energies) per
+  variant (:func:`backsim.studies.figures.variant_figures`), ``friction.png`` (if the
+  case has a ``[figures] friction`` entry) and ``comparison.png`` (two variants or more);
 - ``summary.json`` last, the marker of a complete study (:meth:`CompareOutcome.summary`).
 
 A failed simulation keeps its results up to the failure in
@@ -41,7 +43,7 @@ from backsim.studies.evaluate import CompareOutcome
 from backsim.studies.outputs import json_text, write_csv, write_parquet, write_png
 from backsim.studies.study import ProgressCallback, StudyType, register
 
-__all__ = ["COMPARE", "CompareSettings", "CompareStudy", "FrictionNote"]
+__all__ = ["COMPARE", "CompareSettings", "CompareStudy", "FrictionNote", "write_files"]
 
 
 class FrictionNote(BacksimWarning):
@@ -123,24 +125,8 @@ class CompareStudy(StudyType[CompareSettings, CompareOutcome]):
 
     def write(self, outcome: CompareOutcome, folder: OutputFolder, *, figures: bool) -> list[Path]:
         """The time series and figures of each variant, the friction and comparison
-        figures, then ``summary.json``."""
-        case = outcome.case
-        written: list[Path] = []
-        for run in outcome.runs:
-            sub = run.name  # a checked name (backsim.io.name_problem): a folder of the output
-            written.append(write_csv(run.result, folder, f"{sub}/timeseries.csv"))
-            written.append(write_parquet(run, folder, f"{sub}/timeseries.parquet"))
-            if figures:
-                if case.figures.duty_cycle:
-                    fig = fg.duty_cycle_figure(run, case)
-                    written.append(write_png(fig, folder, f"{sub}/duty_cycle.png"))
-                written.append(write_png(fg.valve_figure(run, case), folder, f"{sub}/valve.png"))
-        if figures and case.figures.friction is not None:
-            written += _friction(case, folder)
-        if figures and len(outcome.runs) > 1:
-            written.append(write_png(fg.comparison_figure(outcome), folder, "comparison.png"))
-        written.append(folder.write_text(self.marker, json_text(outcome.summary())))
-        return written
+        figures, then ``summary.json`` (:func:`write_files`)."""
+        return write_files(outcome, folder, figures=figures)
 
     def keep(
         self, error: BaseException, folder: OutputFolder, outcome: CompareOutcome | None
@@ -161,6 +147,31 @@ class CompareStudy(StudyType[CompareSettings, CompareOutcome]):
             _keep_finished(error, folder, outcome)
         elif isinstance(error, SimulationError):
             _keep_failed(error, folder)
+
+
+def write_files(
+    outcome: CompareOutcome, folder: OutputFolder, *, figures: bool, under: str = ""
+) -> list[Path]:
+    """Stage the files of a ``compare`` study in ``folder``, in the subfolder ``under``
+    (empty: at the top; an architecture comparison puts each case in one): each
+    variant's time series and figures, the friction and comparison figures, then
+    ``summary.json``. Returns the paths, in that order."""
+    case = outcome.case
+    top = f"{under}/" if under else ""
+    written: list[Path] = []
+    for run in outcome.runs:
+        sub = f"{top}{run.name}"  # a checked name (backsim.io.name_problem): a folder
+        written.append(write_csv(run.result, folder, f"{sub}/timeseries.csv"))
+        written.append(write_parquet(run, folder, f"{sub}/timeseries.parquet"))
+        if figures:
+            for name, fig in fg.variant_figures(run, case):
+                written.append(write_png(fig, folder, f"{sub}/{name}"))
+    if figures and case.figures.friction is not None:
+        written += _friction(case, folder, f"{top}friction.png")
+    if figures and len(outcome.runs) > 1:
+        written.append(write_png(fg.comparison_figure(outcome), folder, f"{top}comparison.png"))
+    written.append(folder.write_text(f"{top}{CompareStudy.marker}", json_text(outcome.summary())))
+    return written
 
 
 def _keep_finished(
@@ -206,9 +217,9 @@ def _keep_failed(err: SimulationError, folder: OutputFolder) -> None:
     ) from err
 
 
-def _friction(case: Case, folder: OutputFolder) -> list[Path]:
-    """The friction figure; a failed velocity sweep is a :class:`FrictionNote` (a
-    warning), not an error of the study."""
+def _friction(case: Case, folder: OutputFolder, relative: str) -> list[Path]:
+    """The friction figure, staged at ``relative``; a failed velocity sweep is a
+    :class:`FrictionNote` (a warning), not an error of the study."""
     try:
         curve = fg.friction_curve(case)
     except BacksimError as err:
@@ -217,7 +228,7 @@ def _friction(case: Case, folder: OutputFolder) -> list[Path]:
             f"no friction figure, the velocity sweep failed: {text}", FrictionNote, stacklevel=2
         )
         return []
-    return [write_png(fg.friction_figure(curve, case), folder, "friction.png")]
+    return [write_png(fg.friction_figure(curve, case), folder, relative)]
 
 
 #: The registered ``compare`` study (``backsim run`` and ``backsim compare``).

@@ -8,7 +8,9 @@ For each variant :func:`evaluate` reports
   ``energy_mech / energy_in`` and what the listed losses leave unaccounted (the case's
   ``[report]`` names the variables; the balance is :mod:`backsim.simulate.energy`'s,
   the same as ``Result.summary`` of the Python API);
-- peaks: maximum and minimum (with their times) of the states and freed inputs;
+- energy regenerated [J] (sent back to the supply) where the case's ``[report]`` names it;
+- peaks: maximum and minimum (with their times) of the states and freed inputs, located
+  between output points; the power drawn (``report.power_in``) is watched as well;
 - violations of the case's limits and of the min/max the model declares, as the
   simulator resolved them for the run (``result.bounds``, :mod:`backsim.simulate.limits`;
   :mod:`backsim.studies.limits` names the case's source);
@@ -42,6 +44,7 @@ __all__ = [
     "balance_data",
     "build_simulator",
     "evaluate",
+    "watched",
 ]
 
 
@@ -186,13 +189,21 @@ def build_simulator(case: Case, model: Model | None = None, **options: object) -
         # The case's limits and peaks are watched by the integrator: crossings and
         # extremes are located between output points, whatever the output step.
         settings["limits"] = {lim.variable: (lim.lower, lim.upper) for lim in case.limits}
-        settings["watch"] = tuple(case.report.peaks)
+        settings["watch"] = watched(case)
     settings.update(options)
     return build(
         case.build_model() if model is None else model,
         s.t_end,
         **settings,  # type: ignore[arg-type]
     )
+
+
+def watched(case: Case) -> tuple[str, ...]:
+    """The variables whose extremes the integrator locates for ``case``: its peaks and
+    the power drawn (``report.power_in``, whose peak an architecture comparison
+    reports; watching it changes no other number of the run)."""
+    power = case.report.power_in
+    return tuple(dict.fromkeys([*case.report.peaks, *([power] if power else [])]))
 
 
 def evaluate(
@@ -239,7 +250,7 @@ def analyse(
     the same quantity (``aliases``) are reported once, under the preferred name."""
     names = aliases or Aliases({})
     r = case.report
-    flows = EnergyFlows(r.energy_in, r.energy_mech, r.losses)
+    flows = EnergyFlows(r.energy_in, r.energy_mech, r.losses, regenerated=r.regenerated)
     phases = {p.name: (p.start, p.end) for p in case.phases}
     shown = dict.fromkeys(names.preferred(n)[0] for n in case.report.peaks)
     peaks = tuple(_peak(result, n, case.unit(n)) for n in shown if n in result)

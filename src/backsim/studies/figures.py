@@ -2,13 +2,18 @@
 
 - :func:`duty_cycle_figure`: the prescribed signals over time with their unfiltered
   references (paper Fig. 8: position, velocity, load);
-- :func:`valve_figure`: valve opening, chamber pressures and cumulated energies on three
-  stacked axes (paper Figs. 9 and 10), with the limits drawn in;
+- :func:`drive_figure`: what a variant's drive does over the cycle on stacked axes: a
+  hydraulic drive's valve opening and chamber pressures (paper Figs. 9 and 10), the
+  freed inputs, the limited variables with their bounds, and the cumulated energies;
+  :func:`variant_figures` names the files (``valve.png`` where the case names a valve or
+  pressures, else ``drive.png``);
 - :func:`friction_figure`: friction force over velocity as the model computes it (Fig. 6),
   from a velocity sweep of the case's model (:func:`friction_curve`);
 - :func:`comparison_figure`: the variants side by side.
 
-Values are shown in the case's display units (``report.display_units``: bar, %, kN...).
+Which variables each panel shows comes from the case's ``[figures]``, or, where it
+leaves a key out, from the model (:class:`~backsim.studies.case.FigureSpec`). Values are
+shown in the case's display units (``report.display_units``: bar, %, kN...).
 The functions build :class:`matplotlib.figure.Figure` objects directly (no pyplot state),
 so they work without a display.
 """
@@ -21,6 +26,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import casadi as ca
+import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
@@ -34,17 +40,21 @@ from backsim.studies.evaluate import CompareOutcome, VariantRun
 __all__ = [
     "FrictionCurve",
     "comparison_figure",
+    "drive_figure",
     "duty_cycle_figure",
     "friction_curve",
     "friction_figure",
-    "valve_figure",
+    "phase_lines",
+    "shown",
+    "stacked_bars",
+    "variant_figures",
 ]
 
 _WIDTH = 8.0  # in
 _PANEL = 2.4  # in per stacked axis
 
 
-def _shown(case: Case, name: str, values: np.ndarray | float) -> np.ndarray:
+def shown(case: Case, name: str, values: np.ndarray | float) -> np.ndarray:
     """``values`` of variable ``name`` converted to its display unit."""
     scale = convert(1.0, case.unit(name), case.display_unit(name))
     return np.asarray(values, dtype=float) * scale
@@ -56,7 +66,7 @@ def _axis_label(case: Case, names: Sequence[str]) -> str:
     return f"{', '.join(names)} [{unit}]"
 
 
-def _phases(ax: Axes, case: Case, *, labels: bool) -> None:
+def phase_lines(ax: Axes, case: Case, *, labels: bool) -> None:
     """Phase boundaries as dotted lines; phase names along the top of ``ax``."""
     for i, p in enumerate(case.phases):
         if i > 0 or p.start > case.simulation.t_start:
@@ -78,7 +88,7 @@ def _bounds(ax: Axes, run: VariantRun, case: Case, name: str) -> None:
     """Draw the bounds the study checked on variable ``name`` as dashed lines."""
     for b in run.bounds:
         if b.variable == name:
-            y = float(_shown(case, name, b.limit))
+            y = float(shown(case, name, b.limit))
             ax.axhline(y, color="tab:red", lw=0.8, ls="--", alpha=0.7)
             text = b.parameter or f"{y:g} {case.display_unit(name)}"
             ax.text(
@@ -108,13 +118,13 @@ def duty_cycle_figure(run: VariantRun, case: Case) -> Figure:
     t = run.result.time
     refs = {s.variable: s for s in case.duty_cycle}
     for i, (ax, name) in enumerate(zip(axes, names, strict=True)):
-        ax.plot(t, _shown(case, name, run.result[name]), lw=1.4, label=name)
+        ax.plot(t, shown(case, name, run.result[name]), lw=1.4, label=name)
         sig = refs.get(name)
         if sig is not None and sig.filter is not None:
             raw = sig.raw_signal().evaluate(t)
             ax.plot(
                 t,
-                _shown(case, name, raw),
+                shown(case, name, raw),
                 lw=0.9,
                 ls="--",
                 color="0.45",
@@ -123,46 +133,80 @@ def duty_cycle_figure(run: VariantRun, case: Case) -> Figure:
             ax.legend(loc="best", fontsize=8, frameon=False)
         ax.set_ylabel(_axis_label(case, [name]))
         ax.grid(alpha=0.3)
-        _phases(ax, case, labels=i == 0)
+        phase_lines(ax, case, labels=i == 0)
     axes[-1].set_xlabel("time [s]")
     return fig
 
 
-def valve_figure(run: VariantRun, case: Case) -> Figure:
-    """Valve opening, pressures and cumulated energies over time, each on its own axis
-    (the panels the case configures), with the limits as dashed red lines."""
+def variant_figures(run: VariantRun, case: Case) -> list[tuple[str, Figure]]:
+    """The figures of one variant, each with its file name: ``duty_cycle.png`` (if the
+    case shows duty-cycle variables) and the :func:`drive_figure`, ``valve.png`` for a
+    case that names a valve or pressures, else ``drive.png``."""
+    figures = []
+    if case.figures.duty_cycle:
+        figures.append(("duty_cycle.png", duty_cycle_figure(run, case)))
+    name = "valve.png" if case.figures.hydraulic else "drive.png"
+    figures.append((name, drive_figure(run, case)))
+    return figures
+
+
+#: The words of each kind of panel in a figure's title.
+_PANEL_WORDS = {
+    "valve": "valve",
+    "pressures": "pressures",
+    "input": "freed inputs",
+    "limited": "limited variables",
+    "energies": "energies",
+}
+
+
+def drive_figure(run: VariantRun, case: Case) -> Figure:
+    """What the drive does over the cycle, one stacked axis per panel the case's
+    ``[figures]`` gives (or the model's defaults): the valve opening and the pressures
+    (with their bounds), each freed input, each limited variable with its bounds as
+    dashed red lines, and the cumulated energies."""
     spec = case.figures
-    panels: list[str] = []
+    panels: list[tuple[str, tuple[str, ...]]] = []
     if spec.valve:
-        panels.append("valve")
+        panels.append(("valve", (spec.valve,)))
     if spec.pressures:
-        panels.append("pressures")
+        panels.append(("pressures", spec.pressures))
+    panels += [("input", (name,)) for name in spec.inputs]
+    panels += [("limited", (name,)) for name in spec.limited]
     if spec.energies:
-        panels.append("energies")
-    fig, axes = _stacked(max(1, len(panels)), f"Valve, pressures, energies ({run.variant.label})")
+        panels.append(("energies", ()))
+    kinds = dict.fromkeys(_PANEL_WORDS[kind] for kind, _ in panels) or {"energies": None}
+    title = ", ".join(kinds).capitalize()
+    fig, axes = _stacked(max(1, len(panels)), f"{title} ({run.variant.label})")
     res, t = run.result, run.result.time
-    for i, (ax, panel) in enumerate(zip(axes, panels, strict=False)):
-        if panel == "valve":
-            assert spec.valve is not None
-            ax.plot(t, _shown(case, spec.valve, res[spec.valve]), lw=1.2, label=spec.valve)
-            _bounds(ax, run, case, spec.valve)
-            ax.set_ylabel(_axis_label(case, [spec.valve]))
-        elif panel == "pressures":
-            for name in spec.pressures:
-                ax.plot(t, _shown(case, name, res[name]), lw=1.2, label=name)
-            _bounds(ax, run, case, spec.pressures[0])
-            ax.set_ylabel(_axis_label(case, spec.pressures))
-        else:
+    for i, (ax, (kind, names)) in enumerate(zip(axes, panels, strict=False)):
+        if kind == "energies":
             unit = case.display_unit(spec.energies[0][0])
             for parts in spec.energies:
                 total = sum(np.asarray(res[p], dtype=float) for p in parts)
-                ax.plot(t, _shown(case, parts[0], total), lw=1.2, label=" + ".join(parts))
+                ax.plot(t, shown(case, parts[0], total), lw=1.2, label=" + ".join(parts))
             ax.set_ylabel(f"cumulated energy [{unit}]")
+        else:
+            for name in names:
+                ax.plot(t, shown(case, name, res[name]), lw=1.2, label=name)
+            _bounds(ax, run, case, names[0])
+            ax.set_ylabel(_axis_label(case, names))
+            if kind in ("input", "limited"):
+                ax.set_title(_panel_title(case, kind, names[0]), fontsize=9, loc="left")
         ax.legend(loc="best", fontsize=8, frameon=False)
         ax.grid(alpha=0.3)
-        _phases(ax, case, labels=i == 0)
+        phase_lines(ax, case, labels=i == 0)
     axes[-1].set_xlabel("time [s]")
     return fig
+
+
+def _panel_title(case: Case, kind: str, name: str) -> str:
+    """``freed input: u``, ``limited: i (current limit)``: the label of the case's
+    limit on ``name``, else the model's description of it."""
+    label = next((lim.label for lim in case.limits if lim.variable == name and lim.label), "")
+    text = label or case.model.variables[name].description
+    head = "freed input" if kind == "input" else "limited"
+    return f"{head}: {name}" + (f" ({text})" if text else "")
 
 
 # -- friction curve --------------------------------------------------------------------
@@ -242,8 +286,8 @@ def friction_figure(curve: FrictionCurve, case: Case) -> Figure:
     """Friction force over velocity, from the model's equations (paper Fig. 6)."""
     fig = Figure(figsize=(6.0, 4.2), layout="constrained")
     ax = fig.subplots()
-    v = _shown(case, curve.velocity_name, curve.velocity)
-    f = _shown(case, curve.force_name, curve.force)
+    v = shown(case, curve.velocity_name, curve.velocity)
+    f = shown(case, curve.force_name, curve.force)
     ax.plot(v, f, lw=1.4)
     ax.axhline(0.0, color="0.6", lw=0.6)
     ax.axvline(0.0, color="0.6", lw=0.6)
@@ -256,9 +300,29 @@ def friction_figure(curve: FrictionCurve, case: Case) -> Figure:
     return fig
 
 
+def stacked_bars(
+    ax: Axes, x: np.ndarray, layers: Sequence[tuple[str, np.ndarray]], width: float
+) -> np.ndarray:
+    """Bars of ``layers`` (label, heights) stacked at ``x``: positive heights upwards from
+    0, negative ones downwards, a missing one (NaN) as 0. Returns the tops of the
+    positive stacks."""
+    pos = np.zeros(len(x))
+    neg = np.zeros(len(x))
+    # tab20: a colour of its own for up to 20 layers (the default cycle repeats after 10).
+    colors = matplotlib.colormaps["tab20"].colors
+    for k, (label, heights) in enumerate(layers):
+        h = np.nan_to_num(np.asarray(heights, dtype=float))
+        color = colors[(2 * k) % 20 + (2 * k) // 20 % 2]  # dark shades first, then light
+        ax.bar(x, h, width, bottom=np.where(h >= 0, pos, neg), label=label, color=color)
+        pos += np.where(h >= 0, h, 0.0)
+        neg += np.where(h < 0, h, 0.0)
+    return pos
+
+
 def comparison_figure(study: CompareOutcome) -> Figure:
     """Variants side by side: cumulated energy drawn over time, energy drawn per phase,
-    and where the energy goes (mechanical work and losses by kind)."""
+    and where the energy goes (mechanical work, losses by kind and the energy
+    regenerated, where the case names it)."""
     case = study.case
     e_in = case.report.energy_in
     unit = case.display_unit(e_in)
@@ -267,8 +331,8 @@ def comparison_figure(study: CompareOutcome) -> Figure:
     names = [r.variant.label for r in study.runs]
 
     for r in study.runs:
-        ax_t.plot(r.result.time, _shown(case, e_in, r.result[e_in]), lw=1.4, label=r.variant.label)
-    _phases(ax_t, case, labels=True)
+        ax_t.plot(r.result.time, shown(case, e_in, r.result[e_in]), lw=1.4, label=r.variant.label)
+    phase_lines(ax_t, case, labels=True)
     ax_t.set_xlabel("time [s]")
     ax_t.set_ylabel(f"{e_in} (cumulated) [{unit}]")
     ax_t.legend(fontsize=8, frameon=False)
@@ -281,7 +345,7 @@ def comparison_figure(study: CompareOutcome) -> Figure:
         vals = [r.phases[g].energy_in for g in groups[:-1]] + [r.total.energy_in]
         bars = ax_p.bar(
             x + (k - (len(study.runs) - 1) / 2) * width,
-            _shown(case, e_in, np.array(vals)),
+            shown(case, e_in, np.array(vals)),
             width,
             label=r.variant.label,
         )
@@ -291,25 +355,17 @@ def comparison_figure(study: CompareOutcome) -> Figure:
     ax_p.legend(fontsize=8, frameon=False)
     ax_p.grid(alpha=0.3, axis="y")
 
-    kinds = ["mechanical"] if case.report.energy_mech else []
-    kinds += list(case.report.losses)
-    pos = np.zeros(len(study.runs))
-    neg = np.zeros(len(study.runs))
-    xb = np.arange(len(study.runs))
-    for kind in kinds:
-        bars = np.array(
-            [
-                (r.total.energy_out or 0.0) if kind == "mechanical" else r.total.losses[kind]
-                for r in study.runs
-            ]
-        )
-        bars = _shown(case, e_in, bars)
-        bottom = np.where(bars >= 0, pos, neg)
-        ax_b.bar(xb, bars, 0.6, bottom=bottom, label=kind)
-        pos += np.where(bars >= 0, bars, 0.0)
-        neg += np.where(bars < 0, bars, 0.0)
+    runs = study.runs
+    layers: list[tuple[str, list[float]]] = []
+    if case.report.energy_mech:
+        layers.append(("mechanical", [r.total.energy_out or 0.0 for r in runs]))
+    layers += [(kind, [r.total.losses[kind] for r in runs]) for kind in case.report.losses]
+    if case.report.regenerated:
+        layers.append(("regenerated", [r.total.regenerated or 0.0 for r in runs]))
+    xb = np.arange(len(runs))
+    pos = stacked_bars(ax_b, xb, [(k, shown(case, e_in, np.array(v))) for k, v in layers], 0.6)
     for k, r in enumerate(study.runs):
-        text = f"{float(_shown(case, e_in, r.total.energy_in)):.0f} {unit}"
+        text = f"{float(shown(case, e_in, r.total.energy_in)):.0f} {unit}"
         if r is not study.baseline:
             text += f"\n{-study.reduction(r.name):+.1f} %"
         ax_b.text(xb[k], pos[k], text, ha="center", va="bottom", fontsize=8)

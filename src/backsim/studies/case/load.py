@@ -68,7 +68,7 @@ def load_case(path: str | Path) -> Case:
     phases = read_phases(r, data.get("phases", {}), sim)
     limits = read_limits(r, data.get("limits", {}), model, variants)
     report = read_report(r, data["report"], model, variants, free)
-    figures = read_figures(r, data.get("figures"), model, duty, report)
+    figures = read_figures(r, data.get("figures"), model, duty, report, free, limits)
     studies = read_studies(r, data.get("study", {}))
     title = r.text(data["title"], "title") if "title" in data else path.stem
     description = r.text(data["description"], "description") if "description" in data else ""

@@ -223,7 +223,14 @@ class ReportSpec:
     """What to report: the cumulated energy variables [J] of the energy drawn
     (``energy_in``), the mechanical work delivered (``energy_mech``) and the losses by
     kind (kind -> variable); the ``baseline`` variant for comparisons; units for display
-    (variable -> unit); the variables whose extremes are reported (``peaks``)."""
+    (variable -> unit); the variables whose extremes are reported (``peaks``).
+
+    ``regenerated``: the cumulated energy [J] sent back to the supply (None: the drive
+    cannot send any back, such as a valve fed by a pump). ``power_in``: the power [W]
+    drawn, whose peak an architecture comparison reports: the case's
+    ``[report] power_in``, else ``der(energy_in)`` where ``energy_in`` is a state of the
+    model (its integrand, exactly), else None.
+    """
 
     energy_in: str
     energy_mech: str | None
@@ -231,6 +238,8 @@ class ReportSpec:
     baseline: str
     display_units: Mapping[str, str]
     peaks: tuple[str, ...]
+    regenerated: str | None = None
+    power_in: str | None = None
 
 
 @dataclass(frozen=True)
@@ -247,13 +256,28 @@ class FrictionSweep:
 
 @dataclass(frozen=True)
 class FigureSpec:
-    """Variables for the figures; each entry of ``energies`` is a sum of variables."""
+    """Variables for the figures; each entry of ``energies`` is a sum of variables.
+
+    A variant's figure stacks, in this order, the ``valve`` opening and the
+    ``pressures`` (a hydraulic drive's panels), each of the ``inputs`` (by default the
+    freed inputs), each of the ``limited`` variables with its bounds (by default those
+    of the case's ``[limits]`` and those the model declares a min/max on) and the
+    ``energies``. A case that names a valve or pressures gets no default inputs and
+    limited variables: those panels take their place.
+    """
 
     duty_cycle: tuple[str, ...] = ()
     valve: str | None = None
     pressures: tuple[str, ...] = ()
     energies: tuple[tuple[str, ...], ...] = ()
     friction: FrictionSweep | None = None
+    inputs: tuple[str, ...] = ()
+    limited: tuple[str, ...] = ()
+
+    @property
+    def hydraulic(self) -> bool:
+        """Whether the case names a valve or pressures (the figure of a servo valve)."""
+        return self.valve is not None or bool(self.pressures)
 
 
 @dataclass(frozen=True)

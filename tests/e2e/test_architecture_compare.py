@@ -32,7 +32,7 @@ from backsim.studies.architecture import (
 )
 from backsim.studies.case import load_case
 from backsim.studies.evaluate import CompareOutcome, evaluate
-from conftest import SERVO_CASE, invoke
+from conftest import ROOT, SERVO_CASE, invoke
 from spindle_case import CURRENT_LIMIT, write_spindle_case
 
 P_S = 200e5  # Pa, the servo case's supply pressure
@@ -265,3 +265,23 @@ def test_bad_input_names_the_file(
     code, _, stderr = invoke("compare", str(spindle), str(SERVO_CASE), "--out", str(out))
     assert code == 2 and str(spindle) in stderr and "t = 0.5 s" in stderr
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_the_shipped_servo_and_spindle_cases_compare(tmp_path: Path) -> None:
+    """The issue's command on the shipped cases: the table printed, its numbers each
+    case's own, the figure written, the DC drive's regenerated energy booked."""
+    spindle = ROOT / "examples" / "electromechanical_spindle" / "case.toml"
+    out = tmp_path / "arch"
+    code, stdout, stderr = invoke("compare", str(SERVO_CASE), str(spindle), "--out", str(out))
+    assert code == 0, stderr
+    lines = {line.split("  ")[0].strip(): line.split() for line in stdout.splitlines()}
+    runs = [*evaluate(load_case(SERVO_CASE)).runs, *evaluate(load_case(spindle)).runs]
+    assert lines["energy in [J]"][-3:] == [fixed(r.total.energy_in) for r in runs]
+    assert lines["regenerated [J]"][-3:] == ["-", "-", fixed(runs[2].total.regenerated)]
+    assert lines["loss: copper [J]"][-3:] == ["-", "-", fixed(runs[2].total.losses["copper"])]
+    assert lines["limits broken"][-3:] == ["2", "0", "0"]
+    assert (out / "architecture.png").stat().st_size > 0
+    table = pd.read_csv(out / "architecture.csv")
+    assert table["energy_in_J"].tolist() == pytest.approx([r.total.energy_in for r in runs])
+    assert json.loads((out / "architecture.json").read_text())

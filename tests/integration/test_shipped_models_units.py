@@ -175,7 +175,9 @@ def test_the_examples_and_docs_define_models() -> None:
     assert names["Valve"] is False and names["Converter"] is False and names["Spring"] is True
 
 
-@pytest.mark.parametrize("case", sorted(EXAMPLES.glob("*/case.toml")), ids=lambda p: p.parent.name)
+@pytest.mark.parametrize(
+    "case", sorted(EXAMPLES.glob("*/*.toml")), ids=lambda p: f"{p.parent.name}/{p.name}"
+)
 def test_every_example_case_passes_the_units_check(case: Path) -> None:
     check_dimensions(flatten(load_case(case).build_model()))
 

@@ -8,7 +8,7 @@ The rules (issue 11, "one clean house"):
 
 - no module imports a private name (one leading underscore, not a dunder) of another
   module, nor reads ``module._name`` of an imported backsim module;
-- the layers depend one way, ``cli -> studies -> simulate -> compiler -> model``, the
+- the layers depend one way, ``cli -> studies -> fmi -> simulate -> compiler -> model``, the
   library beside the model and on top of it, and ``errors``, ``units``, ``io``,
   ``interrupts``, ``resources``, ``formatting`` beneath all (the top-level
   ``backsim/__init__.py`` is the public facade, exempt);
@@ -48,8 +48,9 @@ LAYERS: dict[str, int] = {
     "library": 2,
     "compiler": 3,
     "simulate": 4,
-    "studies": 5,
-    "cli": 6,
+    "fmi": 5,
+    "studies": 6,
+    "cli": 7,
 }
 #: The layers beneath all import no layer but their own kind.
 BASE = frozenset(name for name, rank in LAYERS.items() if rank == 0)

@@ -36,6 +36,7 @@ COMMANDS = (
     "backsim.cli.sweep",
     "backsim.cli.optimize",
     "backsim.cli.report",
+    "backsim.cli.export",
 )
 
 

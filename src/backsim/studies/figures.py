@@ -309,7 +309,8 @@ def stacked_bars(
     pos = np.zeros(len(x))
     neg = np.zeros(len(x))
     # tab20: a colour of its own for up to 20 layers (the default cycle repeats after 10).
-    colors = matplotlib.colormaps["tab20"].colors
+    tab20 = matplotlib.colormaps["tab20"]
+    colors = [tab20(k) for k in range(20)]
     for k, (label, heights) in enumerate(layers):
         h = np.nan_to_num(np.asarray(heights, dtype=float))
         color = colors[(2 * k) % 20 + (2 * k) // 20 % 2]  # dark shades first, then light

@@ -28,10 +28,13 @@ from backsim.errors import BacksimError, did_you_mean
 
 __all__ = [
     "MAX_POWER",
+    "AngleUnitError",
     "FrequencyUnitError",
     "UnitError",
     "convert",
     "dimension",
+    "has_angle",
+    "si_factor",
     "parse_quantity",
     "parse_unit",
     "registry",
@@ -70,6 +73,13 @@ class UnitError(BacksimError, ValueError):
         super().__init__(message or f"{text!r}: {problem}")
 
 
+class AngleUnitError(UnitError):
+    """A value with an angle unit (``rad``, ``deg``, ``turn``, ``rpm``) where the unit
+    wanted has none: pint takes an angle for a pure number (1 rad = 1, 1 turn = 2*pi),
+    so ``"10 mm/turn"`` would silently become 1.59 mm where a screw's lead per
+    revolution is meant; :func:`to_unit` refuses it."""
+
+
 class FrequencyUnitError(UnitError):
     """Hz given where rad/s is meant, or the reverse: pint takes 1 Hz for 1 rad/s, but
     the two differ by 2*pi, so :func:`to_unit` refuses the one for the other."""
@@ -77,11 +87,13 @@ class FrequencyUnitError(UnitError):
 
 @functools.lru_cache(maxsize=1)
 def registry() -> Any:
-    """The one pint ``UnitRegistry`` of backsim (``Ohm`` accepted as ``ohm``)."""
+    """The one pint ``UnitRegistry`` of backsim (``Ohm`` accepted as ``ohm``, ``rev``
+    as ``turn``)."""
     import pint
 
     reg: Any = pint.UnitRegistry()
     reg.define("Ohm = ohm")
+    reg.define("rev = turn")
     return reg
 
 
@@ -317,6 +329,8 @@ def to_unit(value: object, unit: str, *, number_unit: str | None = None) -> floa
     ------
     FrequencyUnitError
         Hz given for rad/s or the reverse (they differ by 2*pi, pint takes them equal).
+    AngleUnitError
+        A value with an angle unit where ``unit`` has none (``"10 mm/turn"`` for m).
     UnitError
         ``value`` is a boolean, neither a number nor a quantity, not finite, outside the
         quantity grammar, or of another dimension than ``unit``. ``str(err)`` is one
@@ -353,7 +367,48 @@ def to_unit(value: object, unit: str, *, number_unit: str | None = None) -> floa
         )
     if _angular_mismatch(given, target):
         raise refuse(f"is not in {shown}: Hz and rad/s differ by 2*pi", FrequencyUnitError)
+    if has_angle(given) and not has_angle(target):
+        raise refuse(
+            f"has an angle unit, but {shown} has none: an angle counts as a pure number "
+            "(1 turn = 2*pi), so it would change the value; give it without the angle "
+            "(a screw's lead, the travel per revolution, is written '10 mm')",
+            AngleUnitError,
+        )
     return convert(number, given, target)
+
+
+#: pint's names of the units of plane angle (and of the angular speed rpm).
+_ANGLES = frozenset(
+    {
+        "radian",
+        "degree",
+        "turn",
+        "rev",
+        "arcminute",
+        "arcsecond",
+        "gradian",
+        "revolutions_per_minute",
+    }
+)
+
+
+def si_factor(unit: Any) -> float | None:
+    """The number ``unit`` stands for in coherent SI (``mm``: 0.001, ``N.m``: 1,
+    ``rpm``: 2*pi/60); None for a unit with an offset (``degC``), which no factor
+    converts."""
+    reg = registry()
+    try:
+        one = reg.Quantity(1.0, unit).to_base_units().magnitude
+        zero = reg.Quantity(0.0, unit).to_base_units().magnitude
+    except Exception:  # pint refuses arithmetic on offset units (degC/s)
+        return None
+    return None if zero != 0.0 else float(one)
+
+
+def has_angle(unit: Any) -> bool:
+    """Whether the pint unit ``unit`` has a unit of plane angle among its factors
+    (``rad/s``, ``rpm``, ``mm/turn``; not ``degC``, a temperature)."""
+    return any(name in _ANGLES for name in re.findall(r"[A-Za-z_]+", str(unit)))
 
 
 def _angular_mismatch(given: Any, target: Any) -> bool:

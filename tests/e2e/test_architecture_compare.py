@@ -86,8 +86,11 @@ def test_the_table_holds_each_cases_own_compare_results(
     for kind, value in run.total.losses.items():
         assert r[f"loss_{kind}_J"] == pytest.approx(value, rel=1e-9, abs=1e-9)
     assert r["losses_total_J"] == pytest.approx(run.total.losses_total, rel=1e-9)
-    names = sorted({v.bound.variable for v in run.violations})
-    assert r["limits_broken_names"] == ", ".join(names)
+    sides: dict[str, set[str]] = {}
+    for v in run.violations:
+        sides.setdefault(v.bound.variable, set()).add(v.bound.side)
+    named = [f"{n} ({', '.join(sorted(s))})" for n, s in sorted(sides.items())]
+    assert r["limits_broken_names"] == ", ".join(named)
     assert r["limits_broken"] == len({(v.bound.variable, v.bound.side) for v in run.violations})
     if which == "spindle":
         assert r["regenerated_J"] == pytest.approx(run.total.regenerated, rel=1e-9)
@@ -143,13 +146,13 @@ def test_the_energy_sent_back_is_the_negative_part_of_u_i(
 
 def test_limits_broken(outcome: ArchitectureOutcome, spindle: Path) -> None:
     # The paper: Table 1's valve opens beyond 100 %, Table 2's does not.
-    assert "x_V" in row(outcome, SERVO_CASE, "table1")["limits_broken_names"]
+    assert row(outcome, SERVO_CASE, "table1")["limits_broken_names"] == "x_V (lower, upper)"
     assert row(outcome, SERVO_CASE, "table2")["limits_broken"] == 0
     # The 10 kN load alone takes F*lead/(2*pi*k_t) of current: beyond the 60 A limit.
     assert LOAD * LEAD / (2 * math.pi * K_T) > CURRENT_LIMIT
     for variant in ("r050", "r025"):
         r = row(outcome, spindle, variant)
-        assert r["limits_broken"] == 1 and r["limits_broken_names"] == "i"
+        assert r["limits_broken"] == 1 and r["limits_broken_names"] == "i (upper)"
 
 
 def test_the_figure_shows_the_energies_and_the_power_of_each(

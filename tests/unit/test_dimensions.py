@@ -346,3 +346,38 @@ def test_a_deep_and_shared_expression_is_walked_once_per_node():
     assert "c.y is s" in mismatch({"x": "m", "y": "s"}, doubling, {"r": "1"})
     assert check({"x": "m", "y": "m"}, long_sum) is None
     assert "c.y is s" in mismatch({"x": "m", "y": "s"}, long_sum)
+
+
+@pytest.mark.parametrize(
+    "unit,factor", [("mm", "0.001"), ("bar", "100000"), ("%", "0.01"), ("rpm", "0.10472")]
+)
+def test_a_unit_that_is_not_coherent_si_is_refused(unit: str, factor: str) -> None:
+    """A model's values are SI: "mm" would label 0.01 m as "0.01 mm"."""
+
+    def ode(q):  # type: ignore[no-untyped-def]
+        return [bs.der(q["x"]) == 0.0]
+
+    with pytest.raises(UnitDeclarationError) as err:
+        check({"x": unit}, ode)
+    text = str(err.value)
+    assert f"unit={unit!r}" in text and "not a coherent SI unit" in text
+    assert f"the factor {factor} from SI" in text and "did you mean" not in text
+    with pytest.raises(UnitDeclarationError, match="an offset from SI"):
+        check({"x": "degC"}, ode)
+    for coherent in ("m", "Hz", "rad/s", "N.m", "Wb", "kg.m^2", "Ohm", "1"):
+        assert check({"x": coherent}, ode) is None
+
+
+def test_an_angle_unit_where_none_is_meant_is_refused() -> None:
+    """pint takes 1 turn for 2*pi: "10 mm/rev" for a screw's lead in m (per revolution)
+    would be 1.59 mm. rpm and deg convert to rad/s and rad, as they should."""
+    from backsim.units import AngleUnitError, to_unit
+
+    for text in ("10 mm/rev", "10 mm/turn", "10 mm/rad"):
+        with pytest.raises(AngleUnitError, match="is written '10 mm'"):
+            to_unit(text, "m")
+    assert to_unit("10 mm", "m") == pytest.approx(0.01)
+    assert to_unit("3000 rpm", "rad/s") == pytest.approx(3000 * 2 * math.pi / 60)
+    assert to_unit("3000 rev/min", "rad/s") == pytest.approx(3000 * 2 * math.pi / 60)
+    assert to_unit("90 deg", "rad") == pytest.approx(math.pi / 2)
+    assert to_unit("20 degC", "K") == pytest.approx(293.15)

@@ -86,3 +86,27 @@ def test_index_reduction_stops_when_an_expression_explodes() -> None:
 
     with pytest.raises(StructuralError, match="expression grew beyond"):
         bs.build(bs.Model(Growing()), 1.0, init="start")
+
+
+def test_connecting_flanges_of_two_domains_names_the_domains():
+    from backsim.library import mechanics, rotational
+
+    system = bs.Component("sys")
+    shaft = system.add(rotational.Inertia("shaft", 1.0))
+    slide = system.add(mechanics.Mass("slide", 1.0))
+    with pytest.raises(bs.ModelError) as err:
+        system.connect(shaft.flange_b, slide.flange_a)
+    text = str(err.value)
+    assert "rotational Flange 'shaft.flange_b'" in text
+    assert "mechanics Flange 'slide.flange_a'" in text
+    assert "connector types differ" in text
+
+
+def test_building_a_component_instead_of_a_model_says_what_to_wrap():
+    from backsim.compiler.errors import BuildError
+    from backsim.library.mechanics import Mass
+
+    with pytest.raises(
+        BuildError, match=r"a Component, not a Model: .*backsim\.Model\(component\)"
+    ):
+        bs.build(Mass("m"), 1.0)

@@ -173,6 +173,7 @@ def print_architectures(outcome: ArchitectureOutcome, out: TextIO) -> None:
     body += [line(f"loss: {kind} [J]", loss_column(kind)) for kind in outcome.loss_kinds]
     body.append(line("losses, total [J]", "losses_total_J"))
     body.append(line("regenerated [J]", "regenerated_J"))
+    body.append(line("net energy in [J]", "net_energy_in_J"))
     body.append(["peak power in [W]", *(significant(r["peak_power_in_W"]) for r in rows)])
     body.append(line("  at [s]", "t_peak_power_in_s", 4))
     body.append(["limits broken", *(str(r["limits_broken"]) for r in rows)])
@@ -183,11 +184,16 @@ def print_architectures(outcome: ArchitectureOutcome, out: TextIO) -> None:
 
 
 def _notes(outcome: ArchitectureOutcome) -> str:
-    """What the rows mean where a reader could wonder: "-" and the peak power."""
-    return (
-        "-: not booked by the case (a loss kind it does not name; no [report] "
-        "regenerated: a drive that cannot send energy back, such as a valve fed by a "
-        "pump; no [report] power_in and an energy_in that is not a state).\n"
-        "peak power in: the largest power drawn ([report] power_in, else the derivative "
-        "of energy_in), located between output points."
-    )
+    """What the rows mean where a reader could wonder: "-", the supply each case draws
+    from, the net energy and the peak power (lines of at most 90 characters)."""
+    notes = [
+        "-: not booked by the case (a loss kind it does not name; no [report] regenerated:",
+        "   a drive that cannot send energy back, such as a valve fed by a pump; no [report]",
+        "   power_in and an energy_in that is not a state).",
+        "energy in: what each case's [report] energy_in meters, at its own supply (a pump's",
+        "   outlet, p_S*Q_S, is not an electric supply: no pump or motor losses in it).",
+        "net energy in: energy in less regenerated.",
+        "peak power in: the largest power drawn ([report] power_in, else the derivative of",
+        "   energy_in), located between output points; on a plateau, one time of it.",
+    ]
+    return "\n".join(notes)

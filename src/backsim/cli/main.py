@@ -35,6 +35,7 @@ COMMANDS = (
     "backsim.cli.check",
     "backsim.cli.sweep",
     "backsim.cli.optimize",
+    "backsim.cli.track",
     "backsim.cli.report",
     "backsim.cli.export",
 )
@@ -88,8 +89,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _fail(message: str) -> int:
-    """Say ``message`` on one line as ``backsim: error: ...``; the user's exit code."""
-    text = " ".join(message.split())
+    """Say ``message`` as ``backsim: error: ...``, the user's exit code. A message of
+    one sentence is one line; a list (the equations whose units clash, the unmatched
+    variables) keeps its lines and their indent, each line's spacing tidied."""
+    lines = [line for line in message.splitlines() if line.strip()] or [""]
+    tidy = [line[: len(line) - len(line.lstrip())] + " ".join(line.split()) for line in lines]
+    text = "\n".join([tidy[0].strip(), *tidy[1:]])
     print(f"backsim: error: {text}", file=sys.stderr)
     return EXIT_USER_ERROR
 

@@ -34,6 +34,7 @@ from backsim.compiler.flatten import flatten
 from backsim.compiler.pantelides import check_derivative_counts, reduce_index
 from backsim.compiler.pipeline import PASSES, Build, reselect_states
 from backsim.compiler.structure import check_structure
+from backsim.model.component import Component
 from backsim.model.model import Model
 
 __all__ = [
@@ -92,6 +93,12 @@ def compile_model(
         which kind of problem: :class:`DimensionError` and
         :class:`UnitDeclarationError` for the units).
     """
+    if not isinstance(model, Model):
+        what = "a Component" if isinstance(model, Component) else type(model).__name__
+        raise BuildError(
+            f"the model to build is {what}, not a Model: wrap the system component as "
+            "backsim.Model(component), then prescribe and free its variables on it"
+        )
     build = Build(model, init, t0, check_units=check_units)
     for step in PASSES:
         step.apply(build)

@@ -60,7 +60,7 @@ from backsim.compiler.errors import DimensionError, UnitDeclarationError
 from backsim.compiler.ir import EquationInfo, FlatModel
 from backsim.compiler.physical_dimension import NO_DIMENSION, SECOND, Dimension, as_fraction
 from backsim.errors import did_you_mean
-from backsim.units import UnitError
+from backsim.units import UnitError, parse_unit, si_factor
 
 __all__ = ["check_dimensions"]
 
@@ -80,7 +80,10 @@ _SHOWN_TEXT = 80
 #: How close a float exponent must be to the fraction it is read as.
 _EXPONENT_TOLERANCE = 1e-9
 
-_SKIP = "for a legacy model, check_units=False (compile_model, backsim.build) skips the units check"
+_SKIP = (
+    "for a legacy model built in Python, check_units=False (backsim.build, compile_model) "
+    "skips the units check (a case file's model must pass it)"
+)
 
 
 class _Free(Enum):
@@ -177,6 +180,7 @@ def _leaves(flat: FlatModel) -> tuple[dict[str, _Quantity], dict[str, _Value]]:
         if quantity.unit.strip():
             try:
                 dim = Dimension.of(quantity.unit)
+                _require_si(quantity.unit)
             except UnitError as err:
                 unread.append((quantity, err))
         for k, sym in enumerate(symbols):
@@ -190,6 +194,26 @@ def _leaves(flat: FlatModel) -> tuple[dict[str, _Quantity], dict[str, _Value]]:
     return quantities, leaves
 
 
+class _NotSI(UnitError):
+    """A readable unit that is not coherent SI (no spelling hint: the unit is known)."""
+
+
+def _require_si(unit: str) -> None:
+    """Refuse a unit that is not coherent SI (``mm``, ``bar``, ``%``, ``rpm``, ``degC``):
+    a model's values are in SI, so such a unit would only label an SI number wrongly
+    (0.01 m shown as "0.01 mm"). Raises :class:`~backsim.units.UnitError`."""
+    factor = si_factor(parse_unit(unit))
+    if factor is not None and abs(factor - 1.0) <= 1e-12:
+        return
+    scale = "an offset" if factor is None else f"the factor {factor:.6g}"
+    raise _NotSI(
+        unit,
+        f"{unit!r} is not a coherent SI unit ({scale} from SI): a model's values are in SI, "
+        "so declare the SI unit (m, Pa, 1, rad/s, K) and show another with display_units "
+        "(a case's [report]) or result.unit(...)",
+    )
+
+
 def _unread_error(
     unread: list[tuple[_Quantity, UnitError]], readable: Iterable[str]
 ) -> UnitDeclarationError:
@@ -198,7 +222,7 @@ def _unread_error(
     lines = [f"The model declares {len(unread)} unit(s) that backsim cannot read:"]
     for q, err in unread:
         problem = err.problem.partition("; did you mean")[0]  # closer spellings follow
-        hint = did_you_mean(q.unit.strip(), spellings)
+        hint = "" if isinstance(err, _NotSI) else did_you_mean(q.unit.strip(), spellings)
         lines.append(f"  - {q.kind} {q.name} of {q.where}: unit={q.unit!r}: {problem}{hint}")
     lines.append(
         "  Write a unit as pint spells it, factors joined by '.', '*' or a space and "

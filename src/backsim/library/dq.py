@@ -51,7 +51,7 @@ def dq_power(v_d: ExprLike, v_q: ExprLike, i_d: ExprLike, i_q: ExprLike) -> Expr
 def magnitude(*parts: ExprLike, delta: ExprLike) -> Expr:
     """The length of the vector ``parts``, smoothed: ``sqrt(x_1^2 + ... + delta^2) - delta``.
 
-    Within ``delta`` of the true length ``|x|`` (below it; relatively ``delta/(2*|x|)``
+    Within ``delta`` of the true length ``|x|`` (below it; relatively ``delta/|x|``
     far from 0), exactly 0 at ``x = 0``, and differentiable there: the plain
     ``sqrt(x_1^2 + ...)`` has no derivative at 0, where a drive at rest carries no
     current, and its Jacobian would be 0/0 there. ``delta`` > 0 in the unit of the parts

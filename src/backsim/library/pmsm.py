@@ -137,14 +137,14 @@ class PMSM(Component):
         R, L_d, L_q, psi, p = self.R, self.L_d, self.L_q, self.psi, self.p
         # Reluctance torque (L_d != L_q) adds to the magnet's: the q current for a torque
         # depends on i_d.
-        flux_q = psi + (L_d - L_q) * i_d
+        psi_torque = psi + (L_d - L_q) * i_d
         self.equations(
             (self.dq.i_d == i_d).named("d current into the motor"),
             (self.dq.i_q == i_q).named("q current into the motor"),
             (self.dq.v_d == v_d).named("d voltage at the terminals"),
             (self.dq.v_q == v_q).named("q voltage at the terminals"),
             (i_d == self.i_d_ref).named("ideal d-axis current loop"),
-            (self.tau_ref == 1.5 * p * flux_q * i_q).named("ideal q-axis current loop"),
+            (self.tau_ref == 1.5 * p * psi_torque * i_q).named("ideal q-axis current loop"),
             (self.tau == 1.5 * p * (psi * i_q + (L_d - L_q) * i_d * i_q)).named("PMSM torque"),
             (w_el == p * self.w).named("electrical speed"),
             (v_d == R * i_d + L_d * der(i_d) - w_el * L_q * i_q).named("d-axis voltage equation"),

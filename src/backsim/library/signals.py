@@ -1330,10 +1330,16 @@ class Spline(Signal):
         and the derivatives ``der(name)``, ``der(name,2)``, ... the result carries (the
         first ones in a row; a backward run records those of its prescribed and
         differentiated variables). The result's jumps, times recorded twice at source
-        breakpoints and events, are the spline's breakpoints."""
+        breakpoints and events, are the spline's breakpoints.
+
+        With one derivative only it stays the values' cubic spline (C2, supplying two
+        derivatives): a cubic Hermite spline would supply one less, and a model
+        needing the second derivative would no longer build."""
         ders: list[np.ndarray] = []
         while (key := _derivative_name(name, len(ders) + 1)) in result:
             ders.append(result[key])
+        if len(ders) < 2:
+            ders = []
         return cls(result.time, result[name], name=name, derivatives=ders)
 
     def derivative(self, k: int, t: ca.SX, t_seg: ca.SX, x: ca.SX) -> ca.SX:

@@ -259,7 +259,9 @@ class Connector(Component):
 
 def _describe(end: object) -> str:
     if isinstance(end, Component):
-        return f"{type(end).__name__} {end.path_or_name!r}"
+        # The module names the domain: a rotational and a translational Flange differ.
+        domain = type(end).__module__.rpartition(".")[2]
+        return f"{domain} {type(end).__name__} {end.path_or_name!r}"
     if isinstance(end, Variable):
         return f"signal {_owner_path(end)}.{end.name}"
     return repr(end)

@@ -308,12 +308,14 @@ def stacked_bars(
     positive stacks."""
     pos = np.zeros(len(x))
     neg = np.zeros(len(x))
-    # tab20: a colour of its own for up to 20 layers (the default cycle repeats after 10).
+    # tab20 without its greys (the bars of energy drawn are grey): a colour of its own
+    # for up to 18 layers, the dark shades first (the default cycle repeats after 10).
     tab20 = matplotlib.colormaps["tab20"]
-    colors = [tab20(k) for k in range(20)]
+    order = [k for k in (*range(0, 20, 2), *range(1, 20, 2)) if k not in (14, 15)]
+    colors = [tab20(k) for k in order]
     for k, (label, heights) in enumerate(layers):
         h = np.nan_to_num(np.asarray(heights, dtype=float))
-        color = colors[(2 * k) % 20 + (2 * k) // 20 % 2]  # dark shades first, then light
+        color = colors[k % len(colors)]
         ax.bar(x, h, width, bottom=np.where(h >= 0, pos, neg), label=label, color=color)
         pos += np.where(h >= 0, h, 0.0)
         neg += np.where(h < 0, h, 0.0)

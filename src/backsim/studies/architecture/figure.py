@@ -1,7 +1,7 @@
 """The figure of an architecture comparison (``architecture.png``).
 
-Left, per architecture, three bars [J]: the energy drawn, the losses stacked by kind
-(the mechanical work delivered below them) and the energy regenerated; right, the
+Left, per architecture, two bars [J]: the energy drawn, and where it went: the mechanical
+work delivered, the losses by kind and the energy sent back, stacked; right, the
 power drawn [W] over time of each on the shared duty cycle, with the phases. Built as
 a :class:`matplotlib.figure.Figure` (no pyplot state), like
 :mod:`backsim.studies.figures`.
@@ -32,26 +32,25 @@ def architecture_figure(
     ax_e, ax_p = fig.subplots(1, 2, width_ratios=(1.0, 1.3))
     n = len(architectures)
     x = np.arange(n)
-    width = 0.8 / 3
+    width = 0.8 / 2
     drawn = np.array([r["energy_in_J"] for r in rows], dtype=float)
-    bars = ax_e.bar(x - width, drawn, width, label="energy drawn", color="0.35")
+    bars = ax_e.bar(x - width / 2, drawn, width, label="energy drawn", color="0.35")
     ax_e.bar_label(bars, fmt="%.0f", fontsize=7)
+    # Where the energy drawn went: the work on the load, each loss and (on top, as in
+    # the comparison figure of one case) what was sent back, so the stack is as high as
+    # the bar of energy drawn.
     layers = [("mechanical out", np.array([r["energy_mech_J"] for r in rows], dtype=float))]
     layers += [
         (f"loss: {kind}", np.array([r[loss_column(kind)] for r in rows], dtype=float))
         for kind in loss_kinds(architectures)
     ]
-    tops = stacked_bars(ax_e, x, layers, width)
-    back = np.array([r["regenerated_J"] for r in rows], dtype=float)
-    bars = ax_e.bar(
-        x + width, np.nan_to_num(back), width, label="regenerated", color="0.8", hatch="//"
-    )
-    ax_e.bar_label(bars, labels=["-" if np.isnan(v) else f"{v:.0f}" for v in back], fontsize=7)
+    layers.append(("regenerated", np.array([r["regenerated_J"] for r in rows], dtype=float)))
+    tops = stacked_bars(ax_e, x + width / 2, layers, width)
     ax_e.set_xticks(x, [_tick(a) for a in architectures], fontsize=8)
-    highest = np.nanmax([*np.nan_to_num(drawn), *tops, *np.nan_to_num(back), 1e-12])
+    highest = np.nanmax([*np.nan_to_num(drawn), *tops, 1e-12])
     ax_e.set_ylim(top=1.15 * highest)  # room for the numbers over the bars
     ax_e.set_ylabel("energy [J]")
-    ax_e.set_title("drawn | delivered and lost | regenerated", fontsize=9)
+    ax_e.set_title("energy drawn | where it went (delivered, lost, sent back)", fontsize=9)
     ax_e.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     ax_e.grid(alpha=0.3, axis="y")
 

@@ -141,6 +141,14 @@ def load_cases(cases: Sequence[Case | str | Path]) -> tuple[Case, ...]:
             if str(err).startswith(str(c)):  # a CaseError names the file already
                 raise
             raise ArchitectureError(c, str(err)) from err  # a model file's own error
+    files = [c.path.resolve() for c in loaded]
+    for k, path in enumerate(files):
+        if path in files[:k]:
+            raise ArchitectureError(
+                loaded[k].path,
+                "is named twice: each case is one or more architectures (its variants) of "
+                "the table; name each case file once",
+            )
     check_same_duty_cycle(loaded)
     return tuple(loaded)
 

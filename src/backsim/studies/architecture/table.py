@@ -109,12 +109,20 @@ def _row(a: Architecture, phases: Sequence[Phase], kinds: Sequence[str]) -> dict
         joules(total.losses[kind], var) for kind, var in report.losses.items()
     )
     row["regenerated_J"] = joules(total.regenerated, report.regenerated)
+    # Net: what the supply gave less what came back (the energy drawn where none can).
+    row["net_energy_in_J"] = row["energy_in_J"] - (
+        0.0 if report.regenerated is None else row["regenerated_J"]
+    )
     peak, when = _peak_power(a)
     row["peak_power_in_W"] = peak
     row["t_peak_power_in_s"] = when
-    broken = {(v.bound.variable, v.bound.side) for v in run.violations}
-    row["limits_broken"] = len(broken)
-    row["limits_broken_names"] = ", ".join(sorted({name for name, _ in broken}))
+    broken: dict[str, set[str]] = {}
+    for v in run.violations:
+        broken.setdefault(v.bound.variable, set()).add(v.bound.side)
+    row["limits_broken"] = sum(len(sides) for sides in broken.values())
+    row["limits_broken_names"] = ", ".join(
+        f"{name} ({', '.join(sorted(sides))})" for name, sides in sorted(broken.items())
+    )
     return row
 
 

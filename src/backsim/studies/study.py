@@ -189,6 +189,7 @@ BUILT_IN: Mapping[str, str] = {
     "compare": "backsim.studies.compare",
     "sweep": "backsim.studies.sweep",
     "optimize": "backsim.studies.optimize",
+    "track": "backsim.studies.track",
 }
 
 

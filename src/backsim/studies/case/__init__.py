@@ -23,12 +23,20 @@ The package, one concept a module:
   ``describe_model``, model files);
 - :mod:`~backsim.studies.case.sections`, :mod:`~backsim.studies.case.duty_cycle` and
   :mod:`~backsim.studies.case.presentation`: one reader per section of the file;
+- :mod:`~backsim.studies.case.control`: the ``[control]`` table of ``backsim track``;
 - :mod:`~backsim.studies.case.load`: ``load_case``;
 - :mod:`~backsim.studies.case.keys`: dotted key paths and the words of messages.
 """
 
 from __future__ import annotations
 
+from backsim.studies.case.control import (
+    DESIGN_METHODS,
+    ControlSpec,
+    DesignSpec,
+    ParameterChange,
+    PIDSpec,
+)
 from backsim.studies.case.duty_cycle import MAX_FILTER_ORDER
 from backsim.studies.case.keys import did_you_mean, key_path
 from backsim.studies.case.load import MAX_CASE_BYTES, load_case
@@ -61,6 +69,7 @@ from backsim.studies.case.schema import (
 from backsim.units import convert, same_dimension
 
 __all__ = [
+    "DESIGN_METHODS",
     "MAX_CASE_BYTES",
     "MAX_FIGURE_POINTS",
     "MAX_FILTER_ORDER",
@@ -68,6 +77,8 @@ __all__ = [
     "MODELS",
     "Case",
     "CaseError",
+    "ControlSpec",
+    "DesignSpec",
     "DutyCycleSignal",
     "FigureSpec",
     "FilterSpec",
@@ -77,6 +88,8 @@ __all__ = [
     "ModelLookupError",
     "ModelParameter",
     "ModelVariable",
+    "PIDSpec",
+    "ParameterChange",
     "Phase",
     "Reader",
     "ReportSpec",

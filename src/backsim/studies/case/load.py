@@ -9,6 +9,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from backsim.studies.case.control import read_control
 from backsim.studies.case.duty_cycle import check_free, read_duty_cycle
 from backsim.studies.case.presentation import read_figures, read_report
 from backsim.studies.case.reader import Reader
@@ -43,6 +44,7 @@ _TOP = (
     "figures",
     "simulation",
     "study",  # [study.*] tables: read once here, checked by the study types (sweep, ...)
+    "control",  # the closed loop of backsim track
 )
 _TOP_REQUIRED = ("model", "parameters", "duty_cycle", "report", "simulation")
 
@@ -70,6 +72,7 @@ def load_case(path: str | Path) -> Case:
     report = read_report(r, data["report"], model, variants, free)
     figures = read_figures(r, data.get("figures"), model, duty, report, free, limits)
     studies = read_studies(r, data.get("study", {}))
+    control = read_control(r, data.get("control"), model, free, duty, variants)
     title = r.text(data["title"], "title") if "title" in data else path.stem
     description = r.text(data["description"], "description") if "description" in data else ""
     # In the order of Case's fields (their types differ, so mypy checks the order).
@@ -88,6 +91,7 @@ def load_case(path: str | Path) -> Case:
         figures=figures,
         simulation=sim,
         studies=studies,
+        control=control,
     )
 
 

@@ -89,8 +89,8 @@ def read_report(
         power_in = _variable_in(
             r, t["power_in"], "report.power_in", model, "W", "a power", "the power drawn"
         )
-    elif model.variables[energy_in].is_state:
-        power_in = f"der({energy_in})"  # the integrand of the energy drawn, exactly
+    elif (state := model.state_behind(energy_in)) is not None:
+        power_in = f"der({state})"  # the integrand of the energy drawn, exactly
     losses = {}
     for kind, var in r.table(t.get("losses", {}), "report.losses", None).items():
         losses[kind] = _energy_variable(r, var, key_path("report.losses", kind), model)
@@ -170,11 +170,23 @@ _FIGURE_KEYS = ("duty_cycle", "valve", "pressures", "inputs", "limited", "energi
 
 def limited_variables(model: ModelInfo, limits: tuple[Limit, ...]) -> tuple[str, ...]:
     """The variables with bounds: those of the case's ``limits``, then those the model
-    declares a min or max on, each once."""
+    declares a min or max on, each quantity once (of the names an alias or a connection
+    makes equal, such as ``i_abs`` and ``bridge.i_abs``: a case's, else the one nearest
+    the top of the model)."""
+    names: dict[str, list[str]] = {}  # the kept variable -> every name of it
+    for name in model.variables:
+        names.setdefault(model.same(name)[0], []).append(name)
+
+    def top(name: str) -> str:  # of the names of one quantity, the nearest the top
+        return min(names[model.same(name)[0]], key=lambda n: (n.count("."), n))
+
     declared = (
-        name for name, v in model.variables.items() if v.min is not None or v.max is not None
+        top(name) for name, v in model.variables.items() if v.min is not None or v.max is not None
     )
-    return tuple(dict.fromkeys([*(lim.variable for lim in limits), *declared]))
+    shown: dict[str, str] = {}  # the kept variable -> the name shown for it
+    for name in [*(lim.variable for lim in limits), *declared]:
+        shown.setdefault(model.same(name)[0], name)
+    return tuple(shown.values())
 
 
 def energy_meters(model: ModelInfo, report: ReportSpec) -> tuple[str, ...]:

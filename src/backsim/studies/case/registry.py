@@ -55,6 +55,7 @@ def describe_model(name: str, file: str | Path | None = None) -> ModelInfo:
     it (see docs/security.md). Raises :class:`ModelLookupError` with a readable message
     when the name does not lead to a Component class that builds.
     """
+    from backsim.compiler.aliases import eliminate_aliases
     from backsim.compiler.flatten import flatten
 
     if file is None:
@@ -95,12 +96,15 @@ def describe_model(name: str, file: str | Path | None = None) -> ModelInfo:
         )
         for p in flat.parameters
     }
+    reduced = eliminate_aliases(flat)
+    aliases = {al.name: (reduced.variables[al.variable].name, al.sign) for al in reduced.aliases}
     return ModelInfo(
         name=name,
         target=target,
         factory=factory,
         variables=MappingProxyType(variables),
         parameters=MappingProxyType(parameters),
+        aliases=MappingProxyType(aliases),
     )
 
 

@@ -11,7 +11,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from backsim.compiler.ir import ParameterInfo
 from backsim.errors import BacksimError
@@ -21,6 +21,9 @@ from backsim.model.model import Model
 from backsim.model.signal import Signal
 from backsim.model.variables import Domain
 from backsim.studies.case.keys import did_you_mean
+
+if TYPE_CHECKING:  # the [control] records are read by their own module, which reads these
+    from backsim.studies.case.control import ControlSpec
 
 
 class CaseError(BacksimError, ValueError):
@@ -97,6 +100,23 @@ class ModelInfo:
     factory: Callable[[], Component]
     variables: Mapping[str, ModelVariable]
     parameters: Mapping[str, ModelParameter]
+    #: Each variable an alias equation makes equal to another (``name = sign*kept``):
+    #: name -> (the kept variable, sign), as the compiler eliminates them.
+    aliases: Mapping[str, tuple[str, float]] = field(default_factory=lambda: MappingProxyType({}))
+
+    def same(self, name: str) -> tuple[str, float]:
+        """The variable the compiler keeps for ``name`` and the sign between them
+        (``(name, 1.0)`` where ``name`` is no alias)."""
+        return self.aliases.get(name, (name, 1.0))
+
+    def state_behind(self, name: str) -> str | None:
+        """The state ``name`` stands for: itself, or the state it is an alias of (with
+        the same sign); None if neither is a state."""
+        kept, sign = self.same(name)
+        for candidate in (name, kept if sign == 1.0 else None):
+            if candidate is not None and self.variables[candidate].is_state:
+                return candidate
+        return None
 
     @property
     def inputs(self) -> tuple[str, ...]:
@@ -315,6 +335,9 @@ class Case:
     #: The ``[study.NAME]`` tables as read from the file (TOML values), by NAME; read
     #: once here, checked by the study type named NAME (see :mod:`backsim.studies.study`).
     studies: Mapping[str, Mapping[str, Any]] = field(default_factory=lambda: MappingProxyType({}))
+    #: The ``[control]`` table (:mod:`backsim.studies.case.control`): how ``backsim
+    #: track`` drives the freed input in a closed-loop forward run; None if there is none.
+    control: ControlSpec | None = None
 
     def variant(self, name: str) -> Variant:
         """The variant called ``name``, or a CaseError listing the variants."""

@@ -14,6 +14,8 @@ what the folder holds, whichever command wrote it:
   swept parameter and the designs in parallel coordinates, feasible ones coloured by
   their energy;
 - ``pareto.json``: the Pareto front;
+- ``summary.json``'s ``tracking`` (``backsim track``): the tracking error of each
+  closed-loop run per phase, each against the backward run, and the robustness study;
 - the violations of every run as a table.
 
 Values are shown in SI units, or in the case's display units (bar, %, kN) recorded in
@@ -34,6 +36,7 @@ The modules, in the order the page is made:
 - :mod:`~backsim.studies.report.series`: the time series for the page's script;
 - :mod:`~backsim.studies.report.figures`: the plotly figures;
 - :mod:`~backsim.studies.report.tables`: the HTML tables and number formats;
+- :mod:`~backsim.studies.report.tracking`: the tables of a ``track`` folder;
 - :mod:`~backsim.studies.report.assets`: the page's stylesheet and script;
 - :mod:`~backsim.studies.report.page`: the page (:func:`build_report`,
   :func:`write_report`).

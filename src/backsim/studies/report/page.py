@@ -34,6 +34,7 @@ from backsim.studies.report.tables import (
     sweep_table,
     violations_table,
 )
+from backsim.studies.report.tracking import tracking_tables
 
 __all__ = ["build_report", "write_report"]
 
@@ -140,6 +141,11 @@ def _pareto_section(page: _Page, c: FolderContents) -> None:
     )
 
 
+def _tracking_section(page: _Page, c: FolderContents) -> None:
+    if c.tracking:
+        page.section("tracking", "Tracking", tracking_tables(c))
+
+
 def _violations_section(page: _Page, c: FolderContents) -> None:
     if c.runs:
         page.section("violations", "Violations", violations_table(c))
@@ -150,6 +156,7 @@ def _violations_section(page: _Page, c: FolderContents) -> None:
 SECTIONS: tuple[tuple[str, Callable[[_Page, FolderContents], None]], ...] = (
     ("optimum", _optimum_section),
     ("runs", _runs_section),
+    ("runs", _tracking_section),
     ("runs", _series_section),
     ("runs", _energy_section),
     ("sweep", _sweep_section),

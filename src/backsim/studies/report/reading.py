@@ -137,6 +137,8 @@ class FolderContents:
     limits: tuple[ShownLimit, ...] = ()
     notes: tuple[str, ...] = ()
     sources: Mapping[str, Path] = field(default_factory=dict)
+    #: ``summary.json``'s ``tracking`` entry (``backsim track``), None if it has none.
+    tracking: Mapping[str, Any] | None = None
 
     @property
     def kinds(self) -> tuple[str, ...]:
@@ -351,12 +353,15 @@ def read_folder(folder: str | Path) -> FolderContents:
     runs: dict[str, Mapping[str, Any]] = {}
     phases: dict[str, Mapping[str, Any]] = {}
     title, case, baseline = folder.name, "", ""
+    tracking: dict[str, Any] | None = None
     if summary is not None:
         path = sources["runs"] = folder / "summary.json"
         runs.update(_runs(summary.get("variants", {}), path, "variants"))
         phases.update(_tables(summary.get("phases", {}), path, "phases"))
         title, case = summary.get("title", title), summary.get("case", case)
         baseline = _table(summary.get("comparison", {}), path, "comparison").get("baseline", "")
+        if "tracking" in summary:
+            tracking = _table(summary["tracking"], path, "tracking")
     if optimum is not None:
         path = sources["optimum"] = folder / "optimum.json"
         sources.setdefault("runs", path)
@@ -427,4 +432,5 @@ def read_folder(folder: str | Path) -> FolderContents:
         display_units=units,
         limits=limits,
         sources=sources,
+        tracking=tracking,
     )

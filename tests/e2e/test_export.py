@@ -1,4 +1,5 @@
-"""``backsim export CASE --fmu``: the servo case as an FMU, from the command line.
+"""``backsim export CASE --fmu [--closed-loop]``: the servo case as an FMU, from the
+command line.
 
 The FMU's contents and its simulation are checked in tests/integration/test_fmu.py; here
 the command: what it writes and prints, and every mistake ends in one paragraph with
@@ -100,4 +101,62 @@ def test_a_case_that_fails(tmp_path: Path) -> None:
     path.write_text(text.replace(old, 'unit = "m"', 1), encoding="utf-8")
     code, _, stderr = invoke("export", str(path), "--fmu", "--out", str(tmp_path / "o"))
     assert_user_error(code, stderr, "x_p is differentiated 5 times")
+    assert not (tmp_path / "o").exists()
+
+
+# -- --closed-loop: the loop of backsim track (its simulation: tests/integration/test_fmu.py)
+
+
+@needs_gcc
+def test_export_closed_loop_writes_the_loop_with_its_known_signals_as_inputs(
+    tmp_path: Path,
+) -> None:
+    validation = pytest.importorskip("fmpy.validation", reason="FMPy checks the FMU")
+    out = tmp_path / "out"
+    code, stdout, stderr = invoke(
+        "export", str(SERVO_CASE), "--fmu", "--closed-loop", "--variant", "table2",
+        "--kind", "cs", "--out", str(out),
+    )  # fmt: skip
+    assert code == 0, stderr
+    path = out / "servo_flat_table2_closed_loop.fmu"
+    assert validation.validate_fmu(str(path)) == []
+    assert f"of the closed-loop model: {path}" in stdout
+    refs = ", ".join(f"{s}_ref" for s in ("x_p", "v_p", "p_A", "p_B", "x_V", "w_V"))
+    assert f"inputs (8): F_ext, u_ff, {refs}" in stdout
+    assert "outputs (3): x_p, u, x_p_error" in stdout
+    with zipfile.ZipFile(path) as zf:
+        root = ET.fromstring(zf.read("modelDescription.xml").decode())
+    found = {v.get("name"): v for v in root.iter("ScalarVariable")}
+    gains = [n for n in found if n.startswith("controller.K_1_")]
+    assert len(gains) == 6
+    assert all(found[n].get("variability") == "tunable" for n in gains)
+    assert float(found["HSS.A_p"].find("Real").get("start")) == 6.08e-4  # Table 2
+
+
+def test_export_closed_loop_needs_a_control_table(tmp_path: Path) -> None:
+    case = SERVO_CASE.parents[1] / "electromechanical_spindle" / "case.toml"
+    out = tmp_path / "o"
+    code, _, stderr = invoke("export", str(case), "--fmu", "--closed-loop", "--out", str(out))
+    assert_user_error(code, stderr, "no [control] table", "docs/forward-stage.md")
+    assert not out.exists()
+
+
+def test_export_closed_loop_is_forward_only(tmp_path: Path) -> None:
+    code, _, stderr = invoke(
+        "export", str(SERVO_CASE), "--fmu", "--closed-loop", "--direction", "backward",
+        "--out", str(tmp_path / "o"),
+    )  # fmt: skip
+    assert_user_error(code, stderr, "--closed-loop", "--direction backward")
+    assert not (tmp_path / "o").exists()
+
+
+def test_export_closed_loop_without_a_c_compiler(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr("backsim.fmi.archive.compiler", lambda: None)
+    code, _, stderr = invoke(
+        "export", str(SERVO_CASE), "--fmu", "--closed-loop", "--variant", "table2",
+        "--out", str(tmp_path / "o"),
+    )  # fmt: skip
+    assert_user_error(code, stderr, "no C compiler found", "Install gcc")
     assert not (tmp_path / "o").exists()

@@ -13,7 +13,12 @@ run of the same model with the same input:
   x = 1 + (1 - e^{-k (t - 1)}) / k;
 - the paper's section 3.2: G(s) = 1/(s + 1)^2 driven by u = 1 + e^{-5s}(24 - 80s)
   (s = t - 0.5, u = 0 before) gives y = 1 - e^{-5s}(1 + 5s), the filtered step
-  (eqs. 9-11); its inverse gives u back from y, y', y''.
+  (eqs. 9-11); its inverse gives u back from y, y', y'';
+- the closed loop of ``backsim track`` (``closed_loop_fmu``) around the integrator
+  y' = b u of tests/integration/test_track.py: P control k (a PID, or a state feedback
+  placed at -b k) on a ramp reference gives the error of ``p_error`` (derived there),
+  and the exact feedforward u_ff = v/b gives none. The servo's closed loop is held
+  against its prescribed position and ``backsim track``'s own run.
 
 Co-simulation is driven through FMPy's FMU2Slave with first-order hold of the input
 table (fmi2SetRealInputDerivatives): FMPy's ``simulate_fmu(set_input_derivatives=True)``
@@ -31,6 +36,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+import test_track as integrator  # the integrator's case and closed forms, beside this file
 
 import backsim as bs
 from backsim.compiler.errors import DerivativeError
@@ -40,6 +46,7 @@ from backsim.library.signals import Constant, Expression, Filter, Spline, Step
 from backsim.simulate.jit import compiler
 from backsim.studies.case import Case, load_case
 from backsim.studies.evaluate import build_simulator
+from backsim.studies.track import closed_loop_fmu, track
 from conftest import ROOT, SERVO_CASE
 
 fmpy = pytest.importorskip("fmpy", reason="FMPy (the test extras) runs the exported FMUs")
@@ -112,9 +119,11 @@ def cosimulate(
     inputs: dict[str, np.ndarray],
     outputs: list[str],
     tolerance: float = 1e-10,
+    parameters: dict[str, float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """FMPy's FMU2Slave stepped along ``time``, each input a first-order hold of its
-    table (a time given twice is a jump); the outputs after each step."""
+    table (a time given twice is a jump), the tunable ``parameters`` set before the
+    initialization; the outputs after each step."""
     md = read_model_description(path)
     vr = {v.name: v.valueReference for v in md.modelVariables}
     fmu = FMU2Slave(
@@ -124,6 +133,8 @@ def cosimulate(
         instanceName="test",
     )
     fmu.instantiate()
+    if parameters:
+        fmu.setReal([vr[n] for n in parameters], list(parameters.values()))
     fmu.setupExperiment(tolerance=tolerance, startTime=float(time[0]))
     fmu.enterInitializationMode()
     refs = [vr[n] for n in inputs]
@@ -491,3 +502,109 @@ def test_servo_backward_fmu_computes_the_valve_command(
     u = np.interp(times, res.time, res["u"])
     assert np.max(np.abs(out[away, 0] - u[away])) < 1e-5
     assert out[-1, 1] == pytest.approx(res["E_in"][-1], rel=1e-6)
+
+
+# -- the closed loop of backsim track ---------------------------------------------------------
+
+
+def loop_fmu(folder: Path, control: str, name: str) -> str:
+    """The closed-loop FMU of test_track's integrator case with ``control`` (TOML)."""
+    case = load_case(integrator.write_case(folder, control))
+    path = folder / f"{name}.fmu"
+    closed_loop_fmu(case, name, kinds=("cs",), jit=False).fmu.write(path)
+    return str(path)
+
+
+def ramp_reference(step: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+    """The integrator case's duty cycle on a grid holding its corners: at rest, a ramp
+    of slope V from T1 to T2, held."""
+    t = np.linspace(0.0, integrator.T_END, round(integrator.T_END / step) + 1)
+    return t, integrator.V * np.clip(t - integrator.T1, 0.0, integrator.T2 - integrator.T1)
+
+
+@pytest.mark.parametrize(
+    ("controller", "gain"),
+    [
+        ('{ kind = "pid", k_p = 4 }', "controller.k_p"),
+        # u = -K (y - y_ref) with K = lambda/b = 4: the same P loop
+        (
+            '{ kind = "design", method = "pole placement", time = 0.5, poles = [-2] }',
+            "controller.K_1_1",
+        ),
+    ],
+)
+def test_closed_loop_fmu_of_a_p_loop_follows_the_hand_derived_error(
+    tmp_path: Path, controller: str, gain: str
+) -> None:
+    control = f"[control]\nfeedforward = false\ncontroller = {controller}\n"
+    path = loop_fmu(tmp_path, control, "p_loop")
+    assert validate_fmu(path) == []
+    md = read_model_description(path)
+    causality = {v.name: (v.causality, v.variability) for v in md.modelVariables}
+    assert [n for n, c in causality.items() if c[0] == "input"] == ["y_ref"]
+    assert {n for n, c in causality.items() if c[0] == "output"} == {"y", "u", "y_error"}
+    assert causality[gain] == ("parameter", "tunable")
+    t, r = ramp_reference()
+    for k in (4.0, 8.0):  # the design's gain, then tuned in the FMU
+        times, out = cosimulate(path, t, {"y_ref": r}, ["y", "u", "y_error"], 1e-10, {gain: k})
+        assert np.max(np.abs(out[:, 2] - integrator.p_error(times, k))) < 1e-7
+        assert np.max(np.abs(out[:, 0] - r - out[:, 2])) < 1e-12
+        assert np.max(np.abs(out[:, 1] + k * out[:, 2])) < 1e-9  # u = -k e
+
+
+def test_closed_loop_fmu_with_the_exact_feedforward_does_not_err(tmp_path: Path) -> None:
+    control = '[control]\nfeedforward = true\ncontroller = { kind = "pid", k_p = 4 }\n'
+    path = loop_fmu(tmp_path, control, "feedforward_loop")
+    grid, ramp = ramp_reference()
+    # u_ff = V/B on the ramp: it jumps at T1 and T2, each corner given twice
+    i1, i2 = (int(np.argmin(np.abs(grid - c))) for c in (integrator.T1, integrator.T2))
+    pieces = (slice(None, i1 + 1), slice(i1, i2 + 1), slice(i2, None))
+    t = np.concatenate([grid[k] for k in pieces])
+    r = np.concatenate([ramp[k] for k in pieces])
+    u_ff = np.concatenate([np.full(grid[k].size, v) for k, v in zip(pieces, (0.0, 1.0, 0.0))])
+    u_ff *= integrator.V / integrator.B
+    times, out = cosimulate(path, t, {"u_ff": u_ff, "y_ref": r}, ["y", "u", "y_error"])
+    assert times[-1] == pytest.approx(integrator.T_END)
+    assert np.max(np.abs(out[:, 2])) < 1e-8
+
+
+@pytest.mark.slow
+def test_closed_loop_servo_fmu_tracks_the_duty_cycle(tmp_path: Path) -> None:
+    """The closed loop of the servo's [control] table (LQR state feedback with the
+    feedforward of Table 2's backward run), exported and run by FMPy over the whole
+    cycle, driven by the backward run's u, states and F_ext as input tables on its
+    0.1 ms grid: it follows the prescribed x_p to 1e-5 m (open loop, the same inputs
+    leave 6e-5 m: test_servo_forward_fmu_reproduces_the_duty_cycle; with the gains
+    tuned to zero it is that open loop) and agrees with backsim track's closed loop."""
+    text = SERVO_CASE.read_text(encoding="utf-8")
+    for old, new in (
+        ('output_step = "1 ms"', 'output_step = "0.1 ms"'),
+        ("rtol = 1e-7", "rtol = 1e-10"),
+        ("atol = 1e-7", "atol = 1e-10"),
+    ):
+        assert text.count(old) == 1
+        text = text.replace(old, new)
+    fine = tmp_path / "case.toml"
+    fine.write_text(text, encoding="utf-8")
+    case = load_case(fine)
+    loop = closed_loop_fmu(case, "servo_closed_loop", "table2", kinds=("cs",), jit=False)
+    path = str(loop.fmu.write(tmp_path / "servo_closed_loop.fmu"))
+    assert validate_fmu(path) == []
+    states = ("v_p", "p_A", "p_B", "x_V", "w_V")
+    assert loop.inputs == ("F_ext", "u_ff", "x_p_ref", *(f"{s}_ref" for s in states))
+    assert loop.outputs == ("x_p", "u", "x_p_error")
+    outcome = track(case, "table2", robustness_study=False, jit=False)
+    res = outcome.runs[0].result  # the backward run: perfect control
+    table = {"F_ext": res["F_ext"], "u_ff": res["u"], "x_p_ref": res["x_p"]}
+    table |= {f"{s}_ref": res[s] for s in states}
+    times, out = cosimulate(path, res.time, table, ["x_p", "u", "x_p_error"], 1e-9)
+    assert times[-1] == pytest.approx(1.6)
+    prescribed = np.interp(times, res.time, res["x_p"])
+    assert np.max(np.abs(out[:, 0] - prescribed)) < 1e-5
+    assert np.max(np.abs(out[:, 2] - (out[:, 0] - prescribed))) < 1e-12
+    assert np.max(np.abs(out[:, 1])) <= 1.0  # the valve within +-100 %
+    closed = outcome.loop("closed_loop").run.result
+    assert np.max(np.abs(out[:, 0] - np.interp(times, closed.time, closed["x_p"]))) < 1e-6
+    zero = {f"controller.K_1_{j}": 0.0 for j in range(1, 7)}
+    _, open_loop = cosimulate(path, res.time, table, ["x_p"], 1e-9, zero)
+    assert 1e-5 < np.max(np.abs(open_loop[:, 0] - prescribed)) < 1e-4

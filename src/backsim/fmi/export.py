@@ -65,6 +65,9 @@ def export_fmu(
     parameters: Mapping[str, float] | None = None,
     init: str = "steady",
     t0: float = 0.0,
+    states: Mapping[str, float] | None = None,
+    inputs: Sequence[str] | None = None,
+    outputs: Sequence[str] | None = None,
     name: str = "",
     description: str = "",
     experiment: Experiment | None = None,
@@ -86,6 +89,13 @@ def export_fmu(
         The initialization the FMU solves (``"steady"`` or ``"start"``, as
         :func:`backsim.build`) and the start time [s] of the backward model whose
         consistent start gives the start and iteration values.
+    inputs, outputs:
+        Forward only: the variables the importer gives (default: the inputs the
+        system declares) and those the FMU outputs (default: the other prescribed
+        variables), as :func:`~backsim.fmi.interface.interface` takes them.
+    states:
+        Start values of states (name -> value in its unit) overriding the model's
+        (those that start at their start value): the FMU's defaults for them.
     name, description, experiment:
         The model's name, a sentence about it and the default experiment.
 
@@ -110,7 +120,16 @@ def export_fmu(
         )
     with _library_errors("exporting the FMU"):
         return _build(
-            interface(model, direction, parameters, init=init, t0=t0),
+            interface(
+                model,
+                direction,
+                parameters,
+                init=init,
+                t0=t0,
+                inputs=inputs,
+                outputs=outputs,
+                states=states,
+            ),
             identifier,
             chosen,
             name=name,

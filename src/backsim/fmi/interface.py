@@ -41,7 +41,7 @@ from backsim.model.model import Model
 from backsim.model.signal import segment_time
 from backsim.model.variables import Domain
 from backsim.simulate.initialize import consistent_start
-from backsim.simulate.parameters import ParameterChecks, parameter_vector
+from backsim.simulate.parameters import ParameterChecks, parameter_vector, start_vector
 
 __all__ = ["DIRECTIONS", "MAX_SWITCHES", "FmuVariable", "Interface", "interface"]
 
@@ -131,56 +131,88 @@ def interface(
     *,
     init: str = "steady",
     t0: float = 0.0,
+    inputs: Sequence[str] | None = None,
+    outputs: Sequence[str] | None = None,
+    states: Mapping[str, float] | None = None,
 ) -> Interface:
     """The FMU's view of ``model`` (the backward model: the system with the duty
     cycle prescribed and the inputs it computes freed) in ``direction`` (forward or
     backward), with ``parameters`` (name -> value in its declared unit) as defaults.
 
+    Parameters
+    ----------
+    inputs, outputs:
+        Forward only: the variables the importer gives (default: the inputs the system
+        declares), each prescribed in ``model``, and those the FMU reports as outputs
+        (default: the other prescribed variables). A closed loop names every signal it
+        takes from outside: the feedforward, the references, the load.
+    states:
+        Start values of states (name -> value in the state's unit) overriding the
+        model's, for the states that start at their start value (``init="start"`` or
+        ``fixed=True``), as :meth:`backsim.Simulator.run`'s ``start``.
+
     Raises
     ------
     FmuError
-        The direction is unknown, or the model has what an FMU cannot hold (sources of
-        its own, more than :data:`MAX_SWITCHES` switches).
+        The direction is unknown, ``inputs`` or ``outputs`` with the backward direction,
+        an output the model does not compute, or the model has what an FMU cannot hold
+        (sources of its own, more than :data:`MAX_SWITCHES` switches).
     BuildError, SimulationError
         The model cannot be compiled, or its backward model cannot start.
     """
     if direction not in DIRECTIONS:
         raise FmuError(f"the direction must be forward or backward, not {direction!r}")
+    if direction == "backward" and (inputs is not None or outputs is not None):
+        raise FmuError(
+            "inputs and outputs are chosen for the forward direction only: the backward "
+            "model's inputs are the prescribed variables, its outputs the inputs it computes"
+        )
     backward = compile_model(model, init=init, t0=t0)
     _refuse_own_sources(backward)
     p = parameter_vector(backward.compiled, parameters or {})
-    start = start_values(backward, p, t0)
+    start = start_values(backward, p, t0, states)
     # The system's own inputs are the physical ones; a component's inputs inside it are
     # connected there.
     declared = model.system.declared_variables
-    inputs = [n for n, v in declared.items() if v.causality == "input"]
+    physical = [n for n, v in declared.items() if v.causality == "input"]
     prescribed = [model.name_of(v) for v, _ in model.prescriptions]
     if direction == "forward":
-        driven = _forward(model, inputs, start)
-        outputs = tuple(n for n in prescribed if n not in inputs)
+        given = list(physical if inputs is None else inputs)
+        driven = _forward(model, given, start)
+        shown = tuple(n for n in prescribed if n not in given) if outputs is None else outputs
     else:
         driven = _backward(model, backward, start)
-        outputs = tuple(n for n in inputs if n not in prescribed)
+        shown = tuple(n for n in physical if n not in prescribed)
     comp = compile_model(driven, init=init, t0=t0)
     p = parameter_vector(comp.compiled, parameters or {})
     checks = ParameterChecks(comp, t0)
     checks.domains(comp.compiled, p)
     checks.divisors(comp.compiled, p)
-    return _assemble(direction, comp, p, start, outputs)
+    x_start = start_vector(comp.compiled, states or {}, {})
+    return _assemble(direction, comp, p, x_start, start, tuple(shown))
 
 
-def start_values(compilation: Compilation, p: np.ndarray, t0: float) -> dict[str, float]:
+def start_values(
+    compilation: Compilation,
+    p: np.ndarray,
+    t0: float,
+    states: Mapping[str, float] | None = None,
+) -> dict[str, float]:
     """The value of every variable (and derivative) of a compiled model at its
-    consistent start at ``t0`` [s] with the parameter vector ``p`` [SI], by name.
+    consistent start at ``t0`` [s] with the parameter vector ``p`` [SI] and the start
+    values ``states`` (name -> value in its unit) overriding the model's, by name.
 
-    Raises :class:`~backsim.simulate.errors.InitializationError` if it cannot start.
+    Raises :class:`~backsim.simulate.errors.InitializationError` if it cannot start,
+    :class:`~backsim.simulate.parameters.StartValueError` for a start value of a state
+    that starts at steady state.
     """
     c = compilation.compiled
     flat = c.sorted.model.flat
     parts = [np.asarray(k.signal.initial_state(t0), dtype=float) for k in flat.known]
     xs0 = np.concatenate(parts) if parts else np.zeros(0)
     t_seg = segment_time(t0, c.breakpoints)
-    w, modes = consistent_start(c, p, t0, t_seg, xs0, c.state_start)
+    x_start = start_vector(c, states or {}, {})
+    w, modes = consistent_start(c, p, t0, t_seg, xs0, x_start)
     x = np.concatenate([w[list(c.init_state_pos)], xs0])
     if x.size == 0:  # a purely algebraic model integrates one dummy state
         x = np.zeros(1)
@@ -233,11 +265,13 @@ def _assemble(
     direction: str,
     comp: Compilation,
     p: np.ndarray,
+    x_start: np.ndarray,
     start: Mapping[str, float],
     outputs: tuple[str, ...],
 ) -> Interface:
     """The variables of the FMU of ``comp`` (compiled with FmuInput signals only):
-    parameters, inputs, the model's nodes, the aliases."""
+    parameters (values ``p``), inputs, the model's nodes (the states' start values
+    ``x_start``), the aliases; ``outputs`` must be among the computed ones."""
     c = comp.compiled
     model = c.sorted.model
     if len(model.flat.modes) > MAX_SWITCHES:
@@ -265,7 +299,7 @@ def _assemble(
         initial, first = "calculated", None
         if node in model.states:
             s = model.states.index(node)
-            first = float(c.state_start[s])
+            first = float(x_start[s])
             # A state starting at steady state gets an iteration start value: the
             # backward model's start, so that the FMU finds the start of the cycle.
             initial = "exact" if c.state_uses_start[s] else "approx"
@@ -283,6 +317,12 @@ def _assemble(
         node_var = found.variables[offset + j]
         text = f"= {'-' if sign < 0 else ''}{target}"
         found.add(name, "", "calculated", None, node_var.unit, node_var.order, text)
+    missing = [n for n in outputs if not found.has(n) or n in inputs]
+    if missing:
+        raise FmuError(
+            f"the FMU cannot output {', '.join(missing)}: not a variable the model computes "
+            "(an input, or a name it does not have)"
+        )
     guess = [start.get(n, float(g)) for n, g in zip(c.init_nodes, c.init_guess)]
     return Interface(
         direction=direction,

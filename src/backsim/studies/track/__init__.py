@@ -22,25 +22,37 @@ The modules, one concept each:
 - :mod:`~backsim.studies.track.runs`: the loop built once, run and judged;
 - :mod:`~backsim.studies.track.robustness`: the same controller on changed plants;
 - :mod:`~backsim.studies.track.figures`: ``tracking.png``;
-- :mod:`~backsim.studies.track.study`: :func:`track`, the outcome and the study type.
+- :mod:`~backsim.studies.track.study`: :func:`track`, the outcome and the study type;
+- :mod:`~backsim.studies.track.fmu`: :func:`closed_loop_fmu`, the loop as an FMU
+  (``backsim export CASE --fmu --closed-loop``).
 """
 
 from __future__ import annotations
 
 from backsim.studies.track.design import StateFeedbackDesign, design_state_feedback, forward_plant
 from backsim.studies.track.errors import TrackError
+from backsim.studies.track.fmu import ClosedLoopFmu, closed_loop_fmu
 from backsim.studies.track.linear import TrackedPart, tracked_part
 from backsim.studies.track.loop import ClosedLoop, LoopSignals, closed_loop_model
 from backsim.studies.track.metrics import Against, Tracking, saturated_time
 from backsim.studies.track.robustness import RobustnessRow
 from backsim.studies.track.runs import LoopRun, LoopSimulator
 from backsim.studies.track.stability import LoopStability
-from backsim.studies.track.study import TRACK, TrackOutcome, TrackSettings, TrackStudy, track
+from backsim.studies.track.study import (
+    TRACK,
+    TrackOutcome,
+    TrackSettings,
+    TrackStudy,
+    control_of,
+    controller_law,
+    track,
+)
 
 __all__ = [
     "TRACK",
     "Against",
     "ClosedLoop",
+    "ClosedLoopFmu",
     "LoopRun",
     "LoopSignals",
     "LoopSimulator",
@@ -53,7 +65,10 @@ __all__ = [
     "TrackStudy",
     "TrackedPart",
     "Tracking",
+    "closed_loop_fmu",
     "closed_loop_model",
+    "control_of",
+    "controller_law",
     "design_state_feedback",
     "forward_plant",
     "saturated_time",

@@ -21,6 +21,14 @@ and the control blocks of :mod:`backsim.library.control`::
 - ``filter1``, ...: a :class:`~backsim.library.control.FirstOrderLowPass` per measured
   signal, starting at the signal's start value.
 
+With ``known_inputs`` (the loop of an FMU, :mod:`.fmu`) the known signals are inputs
+of the wrapper instead of source blocks, for the importer to give: the feedforward
+``u_ff`` (``<input>_ff``), the setpoint ``x_p_ref`` (``<output>_ref``) and a state
+feedback's references ``v_p_ref``, ... (``<state>_ref``); :attr:`ClosedLoop.known` holds
+the signal each stands for. The state feedback then acts on the errors,
+``u = u_ff - K (x - x_ref)``, the same law with one set of gains (``controller.K_1_j``,
+tunable), and the loop computes the tracking error ``x_p_error = x_p - x_p_ref``.
+
 The plant's top-level variables are aliased on the wrapper under the same names (the
 compiler eliminates aliases, so they cost nothing): the closed loop's results name the
 drive's variables as the backward run does (``x_p``, ``E_in``), and the case's energies,
@@ -30,16 +38,18 @@ limits, peaks and figures read them unchanged. The plant's parameters are its ow
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 from backsim.library.blocks import Source
 from backsim.library.control import PID, Feedforward, FirstOrderLowPass, Saturation, StateFeedback
-from backsim.library.signals import Constant
+from backsim.library.signals import Constant, Spline
 from backsim.model.component import Component
 from backsim.model.errors import ModelError
 from backsim.model.model import Model
+from backsim.model.signal import Signal
 from backsim.model.variables import Variable
 from backsim.simulate.result import Result
 from backsim.studies.case import Case, ControlSpec, PIDSpec
@@ -58,20 +68,23 @@ Law = PIDSpec | StateFeedbackDesign
 class LoopSignals:
     """Where a closed-loop result holds what the tracking is judged by: ``setpoint``
     (the reference of the tracked output), ``output`` (the tracked output itself),
-    ``demand`` (the command before the actuator's limit) and ``command`` (after it, the
-    plant's input)."""
+    ``demand`` (the command before the actuator's limit), ``command`` (after it, the
+    plant's input) and ``error`` (the tracking error ``output - setpoint``, where the
+    loop computes it: with known inputs; else "")."""
 
     setpoint: str
     output: str
     demand: str
     command: str
+    error: str = ""
 
 
 class ClosedLoop(Component):
     """The plant ``plant`` driven by the controller ``law`` as ``control`` says (see the
     module docstring); ``backward``: the run whose input is fed forward, whose states
     are a state feedback's references (with ``feedforward``) and whose first values
-    start the measurement filters.
+    start the measurement filters; ``known_inputs``: the known signals as inputs of the
+    loop (an FMU's), not sources.
 
     Raises
     ------
@@ -89,6 +102,7 @@ class ClosedLoop(Component):
         backward: Result,
         *,
         feedforward: bool,
+        known_inputs: bool = False,
     ):
         super().__init__("closed_loop", f"{plant.name} in closed loop")
         self.plant = plant
@@ -99,14 +113,29 @@ class ClosedLoop(Component):
         self.backward = backward
         self.u = self._plant_variable(control.input)
         self.y = self._plant_variable(control.output)
-        self.feedforward: Feedforward | None = None
+        self.known_inputs = known_inputs
+        #: With known inputs: the signal each input of the loop stands for, by its name.
+        self.known: dict[str, Signal] = {}
+        self.u_ff: Variable | None = None
         if feedforward:
-            self.feedforward = Feedforward("feedforward", backward, control.input)
-            self.add(self.feedforward)
+            self.u_ff = self._replayed("feedforward", control.input, "ff")
+        self.setpoint: Variable | None = None
+        if known_inputs:
+            self.setpoint = self._input(control.output, "ref", f"reference of {control.output}")
         if isinstance(law, PIDSpec):
-            self.signals = self._pid(law)
+            signals = self._pid(law)
         else:
-            self.signals = self._state_feedback(law, feedforward)
+            signals = self._state_feedback(law, feedforward)
+        if self.setpoint is not None:
+            error = self.variable(
+                f"{_flat(control.output)}_error",
+                unit=self.y.unit,
+                nominal=self.y.nominal,
+                description=f"tracking error {control.output} - {self.setpoint.name}",
+            )
+            self.equations((error == self.y - self.setpoint).named("tracking error"))
+            signals = dataclasses.replace(signals, error=error.name)
+        self.signals = signals
 
     # -- names ---------------------------------------------------------------------------
     def name_of(self, variable: str) -> str:
@@ -150,6 +179,42 @@ class ClosedLoop(Component):
         return values
 
     # -- the blocks ----------------------------------------------------------------------
+    def _input(self, variable: str, suffix: str, description: str) -> Variable:
+        """The loop's input ``<variable>_<suffix>`` (a known signal given from outside),
+        in the unit of the plant's ``variable``."""
+        var = self._plant_variable(variable)
+        return self.input(
+            f"{_flat(variable)}_{suffix}",
+            unit=var.unit,
+            nominal=var.nominal,
+            description=description,
+        )
+
+    def _replayed(self, block: str, variable: str, suffix: str) -> Variable:
+        """The backward run's ``variable`` as an exact spline: the output of the
+        :class:`Feedforward` source ``block``, or with known inputs the loop's input
+        ``<variable>_<suffix>`` it drives."""
+        if not self.known_inputs:
+            source = Feedforward(block, self.backward, variable)
+            self.add(source)
+            return source.y
+        var = self._input(variable, suffix, f"{variable} of the backward run")
+        self.known[var.name] = Spline.from_result(self.backward, variable)
+        return var
+
+    def _held(self, block: str, variable: str) -> Variable:
+        """The plant's ``variable`` held at its first value in the backward run: a
+        constant source ``block``, or with known inputs the loop's ``<variable>_ref``."""
+        value = self._first(variable)
+        if not self.known_inputs:
+            unit = self._plant_variable(variable).unit
+            source = Source(block, Constant(value), unit=unit)
+            self.add(source)
+            return source.y
+        var = self._input(variable, "ref", f"{variable} where the backward run starts")
+        self.known[var.name] = Constant(value)
+        return var
+
     def _plant_variable(self, name: str) -> Variable:
         try:
             found: object = self.plant.find(name)
@@ -201,43 +266,56 @@ class ClosedLoop(Component):
             T_t=law.T_t,
             error_unit=y.unit,
             output_unit=u.unit,
-            feedforward=self.feedforward is not None,
+            feedforward=self.u_ff is not None,
             error_nominal=y.nominal,
             output_nominal=u.nominal,
         )
         self.add(pid)
         self.equations((pid.u_m == self._measured(1, y)).named(f"{c.output} measured"))
-        if self.feedforward is not None:
-            self.connect(self.feedforward.y, pid.u_ff)
+        if self.u_ff is not None:
+            self.connect(self.u_ff, pid.u_ff)
         self.connect(pid.y, u)
-        return LoopSignals("controller.u_s", self.name_of(c.output), "controller.v", c.input)
+        setpoint = "controller.u_s"
+        if self.setpoint is not None:
+            self.connect(self.setpoint, pid.u_s)
+            setpoint = self.setpoint.name
+        return LoopSignals(setpoint, self.name_of(c.output), "controller.v", c.input)
+
+    def _reference(self, j: int, state: str, feedforward: bool) -> Variable:
+        """The reference of the design's state ``state`` (its ``j``-th, from 0): the
+        backward run's trajectory with feedforward, else its first value."""
+        block = f"reference{j + 1}"
+        return self._replayed(block, state, "ref") if feedforward else self._held(block, state)
 
     def _state_feedback(self, law: StateFeedbackDesign, feedforward: bool) -> LoopSignals:
         c, u = self.control, self.u
+        units = [s or "1" for s in law.units]
+        # A track run gives the references to the block (u = K x_ref - K x); with known
+        # inputs the block reads the errors x - x_ref, so that K is the one set of gains.
+        refs = {} if self.known_inputs else {"N": law.K, "reference_units": units}
         fb = StateFeedback(
             "controller",
             law.K,
-            N=law.K,  # u = K (x_ref - x)
-            state_units=[s or "1" for s in law.units],
+            state_units=units,
             output_units=u.unit,
-            reference_units=[s or "1" for s in law.units],
             nominal=u.nominal,
+            **refs,  # type: ignore[arg-type]
         )
         self.add(fb)
         setpoint = f"controller.r{law.output_index + 1}"
         for j, state in enumerate(law.states):
             var = self._plant_variable(state)
-            self.equations((fb.x[j] == self._measured(j + 1, var)).named(f"{state} measured"))
-            if j == law.output_index:
-                continue  # its reference is the setpoint
-            ref: Source = (
-                Feedforward(f"reference{j + 1}", self.backward, state)
-                if feedforward
-                else Source(f"reference{j + 1}", Constant(self._first(state)), unit=var.unit)
-            )
-            self.add(ref)
-            self.connect(ref.y, fb.r[j])
-        demand = fb.u[0] + (self.feedforward.y if self.feedforward is not None else 0.0)
+            measured = self._measured(j + 1, var)
+            if self.setpoint is None:
+                self.equations((fb.x[j] == measured).named(f"{state} measured"))
+                if j != law.output_index:  # the output's reference is the setpoint
+                    self.connect(self._reference(j, state, feedforward), fb.r[j])
+                continue
+            ref = self.setpoint if j == law.output_index else self._reference(j, state, feedforward)
+            self.equations((fb.x[j] == measured - ref).named(f"{state} error"))
+        if self.setpoint is not None:
+            setpoint = self.setpoint.name
+        demand = fb.u[0] + (self.u_ff if self.u_ff is not None else 0.0)
         if c.upper is None or c.lower is None:
             self.equations((u == demand).named(f"{c.input} commanded"))
             return LoopSignals(setpoint, self.name_of(c.output), c.input, c.input)
@@ -248,15 +326,38 @@ class ClosedLoop(Component):
         return LoopSignals(setpoint, self.name_of(c.output), "limit.u", c.input)
 
 
+def _flat(name: str) -> str:
+    """A plant variable's name as part of a name of the loop (``cylinder.x_p`` ->
+    ``cylinder_x_p``)."""
+    return name.replace(".", "_")
+
+
 def closed_loop_model(
-    case: Case, control: ControlSpec, law: Law, backward: Result, *, feedforward: bool
+    case: Case,
+    control: ControlSpec,
+    law: Law,
+    backward: Result,
+    *,
+    feedforward: bool,
+    known_inputs: bool = False,
 ) -> tuple[Model, ClosedLoop]:
     """The closed loop of ``case`` as a model: the setpoint given by the duty cycle's
-    reference of the tracked output, the plant's other prescribed inputs by theirs."""
-    loop = ClosedLoop(case.model.factory(), control, law, backward, feedforward=feedforward)
+    reference of the tracked output, the plant's other prescribed inputs by theirs, and
+    with ``known_inputs`` the loop's other inputs by the backward run's signals
+    (:attr:`ClosedLoop.known`)."""
+    loop = ClosedLoop(
+        case.model.factory(),
+        control,
+        law,
+        backward,
+        feedforward=feedforward,
+        known_inputs=known_inputs,
+    )
     model = Model(loop)
     for signal in case.duty_cycle:
         target = signal.variable
         name = loop.signals.setpoint if target == control.output else loop.name_of(target)
         model = model.prescribe(name, signal.signal())
+    for name, known in loop.known.items():
+        model = model.prescribe(name, known)
     return model, loop

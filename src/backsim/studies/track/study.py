@@ -31,7 +31,7 @@ from typing import Any
 
 from backsim.io import OutputFolder
 from backsim.library.control import gain_unit
-from backsim.simulate import UnknownNameError
+from backsim.simulate import Result, UnknownNameError
 from backsim.studies.case import Case, CaseError, ControlSpec, DesignSpec, PIDSpec, Reader
 from backsim.studies.compare import COMPARE, write_files
 from backsim.studies.evaluate import CompareOutcome, VariantRun, evaluate
@@ -43,7 +43,16 @@ from backsim.studies.track.loop import Law, LoopSignals
 from backsim.studies.track.robustness import RobustnessRow, robustness
 from backsim.studies.track.runs import LoopRun, LoopSimulator
 
-__all__ = ["TRACK", "TrackOutcome", "TrackSettings", "TrackStudy", "law_data", "track"]
+__all__ = [
+    "TRACK",
+    "TrackOutcome",
+    "TrackSettings",
+    "TrackStudy",
+    "control_of",
+    "controller_law",
+    "law_data",
+    "track",
+]
 
 #: The run names: the folders of their files.
 BACKWARD, CLOSED_LOOP, FEEDBACK_ONLY = "backward", "closed_loop", "feedback_only"
@@ -119,16 +128,30 @@ def _describe(law: Law) -> str:
     return f"{'LQR' if law.method == 'lqr' else 'pole placement'} state feedback"
 
 
-def _control(case: Case) -> ControlSpec:
+def control_of(case: Case) -> ControlSpec:
+    """The case's ``[control]`` table; a :class:`CaseError` pointing to the docs
+    without one."""
     if case.control is None:
         raise CaseError(
             case.path,
             "control",
-            "the case has no [control] table, so backsim track has no controller to run",
+            "the case has no [control] table, so there is no controller to run or export",
             'a [control] table with controller = {kind = "pid", ...} or {kind = "design", '
             "...} (see docs/forward-stage.md)",
         )
     return case.control
+
+
+def controller_law(case: Case, control: ControlSpec, backward: Result) -> Law:
+    """The controller of ``control`` for the plant of ``backward`` (its variant): the
+    case's PID as it is, or the state feedback designed on the linearization there.
+
+    Raises :class:`CaseError` if the design gives no gain (:func:`design_state_feedback`).
+    """
+    spec = control.controller
+    if isinstance(spec, DesignSpec):
+        return design_state_feedback(case, control, spec, backward)
+    return spec
 
 
 def track(
@@ -150,7 +173,7 @@ def track(
         The backward run or a closed-loop run fails (a failed robustness run is a row
         that says why instead).
     """
-    control = _control(case)
+    control = control_of(case)
     chosen = case.variant(variant) if variant is not None else case.baseline
 
     def say(text: str) -> None:
@@ -161,12 +184,9 @@ def track(
     base = evaluate(case, [chosen.name], jit=jit)
     backward = _renamed(base.runs[0], BACKWARD, f"{chosen.label}, backward (perfect control)")
     spec = control.controller
-    law: Law
     if isinstance(spec, DesignSpec):
         say(f"{spec.method} design at t = {spec.time:g} s")
-        law = design_state_feedback(case, control, spec, backward.result)
-    else:
-        law = spec
+    law = controller_law(case, control, backward.result)
     what = _describe(law)
     plans = [(CLOSED_LOOP, control.feedforward)]
     if control.feedforward:
@@ -245,7 +265,7 @@ class TrackStudy(StudyType[TrackSettings, TrackOutcome]):
                 f"unknown key {key!r}",
                 "no keys: the closed loop is described by the [control] table",
             )
-        _control(case)
+        control_of(case)
         name = overrides.get("variant")
         variant = case.variant(name) if name is not None else case.baseline
         jit = overrides.get("jit")

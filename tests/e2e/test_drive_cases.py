@@ -55,5 +55,8 @@ def test_a_units_error_keeps_its_lines_on_the_command_line(tmp_path):
     assert code == 2
     lines = stderr.splitlines()
     assert lines[0].startswith("backsim: error:") and "Units do not match" in stderr
+    # The case and the model file it names come first.
+    assert lines[0].startswith(f"backsim: error: {tmp_path / 'case.toml'}: model ")
+    assert "spindle.py:DCSpindle: Units do not match" in lines[0]
     assert any(line.startswith("  - [") and "kinetic energy" in line for line in lines[1:])
     assert "Traceback" not in stderr

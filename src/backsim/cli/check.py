@@ -17,8 +17,9 @@ from typing import Any
 
 from backsim.cli.options import add_case_argument
 from backsim.cli.printing import note, notes, table
-from backsim.compiler import compile_model
+from backsim.compiler import BuildError, compile_model
 from backsim.studies.case import load_case
+from backsim.studies.evaluate import name_case
 
 __all__ = ["register"]
 
@@ -40,9 +41,13 @@ def command(args: argparse.Namespace) -> int:
     """``backsim check``: returns the exit code (0)."""
     case = load_case(args.case)
     with notes():
-        comp = compile_model(
-            case.build_model(), init=case.simulation.init, t0=case.simulation.t_start
-        )
+        try:
+            comp = compile_model(
+                case.build_model(), init=case.simulation.init, t0=case.simulation.t_start
+            )
+        except BuildError as err:
+            name_case(err, case)
+            raise
     rep = comp.report()
     out = sys.stdout
     print(f"{case.title}  ({case.path})", file=out)

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 
 from backsim import __version__
+from backsim.compiler.errors import BuildError
 from backsim.interrupts import Interrupted
 from backsim.library.energy import EnergyFlows
 from backsim.model.model import Model
@@ -191,11 +192,23 @@ def build_simulator(case: Case, model: Model | None = None, **options: object) -
         settings["limits"] = {lim.variable: (lim.lower, lim.upper) for lim in case.limits}
         settings["watch"] = watched(case)
     settings.update(options)
-    return build(
-        case.build_model() if model is None else model,
-        s.t_end,
-        **settings,  # type: ignore[arg-type]
-    )
+    try:
+        return build(
+            case.build_model() if model is None else model,
+            s.t_end,
+            **settings,  # type: ignore[arg-type]
+        )
+    except BuildError as err:
+        name_case(err, case)
+        raise
+
+
+def name_case(err: BuildError, case: Case) -> None:
+    """Prefix ``err``'s message with the case file and the model it names (the same
+    error, raised on by the caller): the compiler names the equation and component, the
+    engineer also needs the case and the model file they came from."""
+    if len(err.args) == 1 and isinstance(err.args[0], str):
+        err.args = (f"{case.path}: model {case.model.target}: {err.args[0]}",)
 
 
 def watched(case: Case) -> tuple[str, ...]:

@@ -20,7 +20,8 @@ def test_a_limited_quantity_is_shown_once_under_its_top_level_name():
     case = load_case(SPINDLE / "inverter.toml")
     limited = case.figures.limited
     assert "i_abs" in limited and "bridge.i_abs" not in limited
-    assert "d" in limited and "bridge.d" not in limited
+    assert "d" not in limited and "bridge.d" not in limited  # the freed input's panel
+    assert case.figures.inputs == ("d",)
     assert "x" in limited  # the case's own [limits]
 
 

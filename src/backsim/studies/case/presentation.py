@@ -137,8 +137,9 @@ def read_figures(
     """``[figures]`` (None: the defaults): the duty-cycle, valve, pressure, input,
     limited and energy variables shown and the friction curve. A key left out takes
     its default from the model (see :class:`FigureSpec`): the prescribed variables, the
-    freed inputs ``free``, the variables with ``limits`` or a declared min/max, the
-    energies of ``report`` and those the model declares."""
+    freed inputs ``free``, the variables with ``limits`` or a declared min/max (but the
+    freed inputs, whose panels show their bounds), the energies of ``report`` and those
+    the model declares."""
     t = {} if data is None else r.table(data, "figures", _FIGURE_KEYS)
     duty_vars = (
         r.variables(t["duty_cycle"], "figures.duty_cycle", model)
@@ -155,7 +156,14 @@ def read_figures(
     if "limited" in t:
         limited = r.variables(t["limited"], "figures.limited", model)
     else:
-        limited = () if hydraulic else limited_variables(model, limits)
+        shown_inputs = {model.same(n)[0] for n in inputs}  # their panels show the bounds
+        limited = (
+            ()
+            if hydraulic
+            else tuple(
+                n for n in limited_variables(model, limits) if model.same(n)[0] not in shown_inputs
+            )
+        )
     energies = (
         _energy_curves(r, t["energies"], model)
         if "energies" in t

@@ -35,6 +35,8 @@ class DCSide(Component):
         self.connect(self.ground.p, self.source.n)
         self.connect(self.source.p, self.conv.dc_p)
         self.connect(self.source.n, self.conv.dc_n)
+        # The bench's energies are the converter's: declared here, as a drive declares its.
+        self.energy_flows = converter.books.under("conv")
 
 
 class BridgeOnResistor(DCSide):
@@ -283,3 +285,19 @@ def test_three_phase_modulation_limit():
 def test_parameters_outside_their_domain_are_refused(make):
     with pytest.raises(ModelError):
         make()
+
+
+def test_a_model_holding_a_converter_does_not_take_its_balance_for_its_own():
+    """The converter's books are its own: a drive holding one declares its energies."""
+    from backsim.model.energy import declared_flows
+
+    drive = Component("drive")
+    bridge = HBridge("bridge", I_max=10.0)
+    drive.add(bridge)
+    assert declared_flows(bs.Model(drive)) is None
+    books = bridge.books.under("bridge")
+    assert books.energy_in == "bridge.meter_dc.E" and books.energy_out == "bridge.meter_ac.E"
+    assert dict(books.losses) == {
+        "conduction": "bridge.meter_conduction.E",
+        "switching": "bridge.meter_switching.E",
+    }

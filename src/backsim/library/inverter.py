@@ -31,9 +31,12 @@ chattering events.
 
 Each loss kind is metered (:class:`~backsim.library.energy.EnergyMeter`
 ``meter_conduction`` and ``meter_switching``), as are the DC and AC energies
-(``meter_dc``, ``meter_ac``), and declared in
-``energy_flows`` (:class:`~backsim.model.energy.EnergyFlows`), so that a summary books
-them. Limits, reported by the simulator where broken: the current magnitude ``i_abs``
+(``meter_dc``, ``meter_ac``), and listed in ``books``, an
+:class:`~backsim.model.energy.EnergyFlows` named from the converter: a drive that holds
+it declares its own ``energy_flows`` and may take these from it
+(``converter.books.under("bridge")``). The converter does not declare them as its
+``energy_flows``: a model holding it must never report the converter's balance as the
+drive's. Limits, reported by the simulator where broken: the current magnitude ``i_abs``
 <= ``I_max`` [A], and the modulation (the duty ``d``, or the modulation index ``m``)
 within what ``u_dc`` allows.
 """
@@ -141,7 +144,8 @@ class AverageInverter(Component):
             meter = EnergyMeter(meter_name, nominal=nominal)
             self.add(meter)
             self.equations((meter.P == power).named(f"{meter_name}: {power.description}"))
-        self.energy_flows = EnergyFlows(
+        #: The converter's own energy balance (module docstring), not the drive's.
+        self.books = EnergyFlows(
             energy_in="meter_dc.E",
             energy_out="meter_ac.E",
             losses={"conduction": "meter_conduction.E", "switching": "meter_switching.E"},

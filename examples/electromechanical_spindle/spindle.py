@@ -130,9 +130,13 @@ def axis(component: Component, shaft: Flange, rotor_energy: Variable) -> None:
     meter(component, "E_mech", load.P_load, "work on the load")
 
 
-def supply_meter(component: Component, source_p: Pin, load_p: Pin, ground: Ground) -> None:
-    """An electrical energy meter between the supply's + pin and the load; the top-level
-    ``P_el`` [W] and the energies ``E_el``, ``E_drawn``, ``E_regen`` [J]."""
+def supply_meter(
+    component: Component, source: tuple[Pin, Pin], load: tuple[Pin, Pin], ground: Ground
+) -> None:
+    """An electrical energy meter between the supply's + pin and the load's, both - pins
+    grounded (``source`` and ``load`` are (+ pin, - pin)); the top-level ``P_el`` [W] and
+    the energies ``E_el``, ``E_drawn``, ``E_regen`` [J]."""
+    (source_p, source_n), (load_p, load_n) = source, load
     m = ElectricalEnergyMeter("meter")
     component.add(m)
     component.connect(source_p, m.pc)
@@ -143,6 +147,8 @@ def supply_meter(component: Component, source_p: Pin, load_p: Pin, ground: Groun
     component.alias("E_el", m.net.E, "net electric energy")
     component.alias("E_drawn", m.drawn.E, "energy drawn from the supply")
     component.alias("E_regen", m.regen.E, "energy sent back to the supply")
+    for pin in (source_n, load_n):
+        component.connect(ground.p, pin)
 
 
 def inverter_losses(component: Component, converter: Component) -> None:
@@ -183,9 +189,7 @@ class DCSpindle(Component):
         source = self.add(VoltageSource("source"))
         motor = DCMotor("motor", P["R"], P["L"], P["k"], P["J"])
         self.add(motor)
-        supply_meter(self, source.p, motor.p, ground)
-        for pin in (source.n, motor.n):
-            self.connect(ground.p, pin)
+        supply_meter(self, (source.p, source.n), (motor.p, motor.n), ground)
         self.u = self.input("u", unit="V", nominal=10.0, description="terminal voltage")
         self.connect(self.u, source.v)
         self.alias("i", motor.resistor.i, "armature current")
@@ -218,9 +222,7 @@ class DCSpindleInverter(Component):
         self.add(bridge)
         motor = DCMotor("motor", P["R"], P["L"], P["k"], P["J"])
         self.add(motor)
-        supply_meter(self, supply.p, bridge.dc_p, ground)
-        for pin in (supply.n, bridge.dc_n):
-            self.connect(ground.p, pin)
+        supply_meter(self, (supply.p, supply.n), (bridge.dc_p, bridge.dc_n), ground)
         self.connect(bridge.ac_p, motor.p)
         self.connect(bridge.ac_n, motor.n)
         self.d = self.input("d", unit="1", nominal=1.0, description="H-bridge duty")
@@ -259,9 +261,7 @@ class PMSMSpindle(Component):
         self.add(inverter)
         motor = PMSM("motor", P["R"], P["L_d"], P["L_q"], P["psi"], P["p"], P["J"])
         self.add(motor)
-        supply_meter(self, supply.p, inverter.dc_p, ground)
-        for pin in (supply.n, inverter.dc_n):
-            self.connect(ground.p, pin)
+        supply_meter(self, (supply.p, supply.n), (inverter.dc_p, inverter.dc_n), ground)
         self.connect(inverter.ac, motor.dq)
         self.tau_ref = self.input("tau_ref", unit="N.m", nominal=1.0, description="torque demand")
         self.connect(self.tau_ref, motor.tau_ref)

@@ -113,6 +113,21 @@ def export(model: bs.Model, folder: Path, name: str, **options: object) -> str:
     return str(path)
 
 
+def instantiate(path: str) -> tuple[FMU2Slave, dict[str, int]]:
+    """FMPy's FMU2Slave of the FMU at ``path``, instantiated, and the value reference of
+    each variable by name."""
+    md = read_model_description(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=extract(path),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="test",
+    )
+    fmu.instantiate()
+    return fmu, vr
+
+
 def cosimulate(
     path: str,
     time: np.ndarray,
@@ -124,15 +139,7 @@ def cosimulate(
     """FMPy's FMU2Slave stepped along ``time``, each input a first-order hold of its
     table (a time given twice is a jump), the tunable ``parameters`` set before the
     initialization; the outputs after each step."""
-    md = read_model_description(path)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(
-        guid=md.guid,
-        unzipDirectory=extract(path),
-        modelIdentifier=md.coSimulation.modelIdentifier,
-        instanceName="test",
-    )
-    fmu.instantiate()
+    fmu, vr = instantiate(path)
     if parameters:
         fmu.setReal([vr[n] for n in parameters], list(parameters.values()))
     fmu.setupExperiment(tolerance=tolerance, startTime=float(time[0]))
@@ -398,15 +405,7 @@ def test_a_failing_c_compiler_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) 
 
 
 def test_a_computed_variable_cannot_be_set(mass_spring: str, capfd: pytest.CaptureFixture) -> None:
-    md = read_model_description(mass_spring)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(
-        guid=md.guid,
-        unzipDirectory=extract(mass_spring),
-        modelIdentifier=md.coSimulation.modelIdentifier,
-        instanceName="test",
-    )
-    fmu.instantiate()
+    fmu, vr = instantiate(mass_spring)
     fmu.setReal([vr["x"]], [0.1])  # a state's start value: settable before initialization
     with pytest.raises(Exception, match="fmi2SetReal"):
         fmu.setReal([vr["der(v)"]], [1.0])

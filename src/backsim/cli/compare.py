@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from backsim.cli.options import add_quiet_option, jit_choice
-from backsim.cli.printing import notes, print_written, table
+from backsim.cli.printing import notes, print_written, progress_lines, table
 from backsim.cli.run import add_study_options, energy_rows, print_header, print_variant, run_study
 from backsim.formatting import fixed, significant
 from backsim.studies.architecture import (
@@ -132,9 +132,6 @@ def _architectures(args: argparse.Namespace) -> int:
     def show(outcome: ArchitectureOutcome) -> None:
         print_architectures(outcome, sys.stdout)
 
-    def progress(line: str) -> None:
-        print(f"backsim: {line}", file=sys.stderr, flush=True)
-
     with notes():
         _, written = run_architectures(
             args.cases,
@@ -142,7 +139,7 @@ def _architectures(args: argparse.Namespace) -> int:
             figures=args.figures,
             jit=jit_choice(args),
             show=show,
-            progress=None if args.quiet else progress,
+            progress=progress_lines(args.quiet),
         )
     print_written(written, args.out, sys.stdout)
     return 0

@@ -25,7 +25,7 @@ from backsim.cli.options import (
     add_workers_option,
     simulation_overrides,
 )
-from backsim.cli.printing import notes, print_written, table
+from backsim.cli.printing import notes, print_written, progress_lines, table
 from backsim.formatting import fixed, significant, with_unit
 from backsim.studies.case import load_case
 from backsim.studies.optimize import (
@@ -139,9 +139,6 @@ def command(args: argparse.Namespace) -> int:
     """``backsim optimize``: returns the exit code (0; 1 if no design is feasible)."""
     case = load_case(args.case)
 
-    def progress(text: str) -> None:
-        print(f"backsim: {text}", file=sys.stderr, flush=True)
-
     def show(outcome: OptimizeOutcome) -> None:
         print_optimum(outcome.optimum, sys.stdout)
 
@@ -151,7 +148,7 @@ def command(args: argparse.Namespace) -> int:
             args.out,
             figures=args.figures,
             show=show,
-            progress=None if args.quiet else progress,
+            progress=progress_lines(args.quiet),
             **overrides(args),
         )
     print_written(written, args.out, sys.stdout)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import sys
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TextIO
@@ -25,6 +25,7 @@ __all__ = [
     "note",
     "notes",
     "print_written",
+    "progress_lines",
     "reset_notes",
     "table",
 ]
@@ -103,6 +104,16 @@ def notes() -> Iterator[None]:
         finally:
             for w in caught:
                 note(str(w.message))
+
+
+def progress_lines(quiet: bool) -> Callable[[str], None] | None:
+    """The ``progress`` of a study that reports a line of text at a time: each line as
+    ``backsim: ...`` on stderr, at once; None (no progress) if ``quiet``."""
+
+    def progress(line: str) -> None:
+        print(f"backsim: {line}", file=sys.stderr, flush=True)
+
+    return None if quiet else progress
 
 
 def print_written(written: Sequence[Path], root: Path, out: TextIO) -> None:

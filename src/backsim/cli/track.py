@@ -18,7 +18,7 @@ import sys
 from typing import Any, TextIO
 
 from backsim.cli.options import add_case_argument, add_quiet_option, add_variant_option, jit_choice
-from backsim.cli.printing import displayed, notes, print_written, table
+from backsim.cli.printing import displayed, notes, print_written, progress_lines, table
 from backsim.cli.run import add_study_options, energy_rows, print_variant
 from backsim.formatting import fixed, scale_of, significant, with_unit
 from backsim.studies.case import Case, load_case
@@ -68,9 +68,6 @@ def command(args: argparse.Namespace) -> int:
         print_against(outcome, out)
         print_robustness(outcome, out)
 
-    def progress(line: str) -> None:
-        print(f"backsim: {line}", file=sys.stderr, flush=True)
-
     overrides = {"variant": args.variant, "jit": jit_choice(args), "robustness": args.robustness}
     with notes():
         _, written = TRACK.run(
@@ -78,7 +75,7 @@ def command(args: argparse.Namespace) -> int:
             args.out,
             figures=args.figures,
             show=show,
-            progress=None if args.quiet else progress,
+            progress=progress_lines(args.quiet),
             **overrides,
         )
     print_written(written, args.out, sys.stdout)

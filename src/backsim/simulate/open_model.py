@@ -34,11 +34,6 @@ from backsim.simulate.result import per_second_power
 __all__ = ["KnownBlock", "OpenModel", "OpenSignal"]
 
 
-def node_unit(unit: str, k: int) -> str:
-    """The unit of the k-th derivative of a variable in ``unit``."""
-    return unit if k == 0 else per_second_power(unit, k)
-
-
 @dataclass(frozen=True, eq=False)
 class OpenSignal:
     """A known signal with its reference replaced by the symbol ``reference``: its
@@ -77,21 +72,23 @@ class KnownBlock:
         r = ca.SX.sym(f"reference({self.name})")
         signal, leaf = with_reference(self.signal, r, self.name)
         xs = ca.SX.sym(f"signal({self.name})", signal.n_states)
-        values = [
-            ca.densify(ca.SX(signal.derivative(k, t, t_seg, xs))) for k in range(self.order + 1)
-        ]
         rhs = ca.densify(ca.SX(signal.state_rhs(t, t_seg, xs)))
-        return OpenSignal(r, xs, rhs, ca.vertcat(*values), leaf)
+        return OpenSignal(r, xs, rhs, self._derivatives(signal, t, t_seg, xs), leaf)
 
     def values(self, t: float, t_seg: float, states: np.ndarray) -> np.ndarray:
         """The values the unchanged signal gives at time ``t`` [s] with ``states``."""
         ts, ss = ca.SX.sym("t"), ca.SX.sym("t_seg")
         xs = ca.SX.sym("x", self.signal.n_states)
-        k = [
-            ca.densify(ca.SX(self.signal.derivative(j, ts, ss, xs))) for j in range(self.order + 1)
-        ]
-        known = ca.Function("known", [ts, ss, xs], [ca.vertcat(*k)])
+        known = ca.Function("known", [ts, ss, xs], [self._derivatives(self.signal, ts, ss, xs)])
         return np.asarray(known(t, t_seg, ca.DM(states)), dtype=float).ravel()
+
+    def _derivatives(self, signal: Signal, t: ca.SX, t_seg: ca.SX, xs: ca.SX) -> ca.SX:
+        """The values ``signal`` gives the model: the variable and its first ``order``
+        derivatives (an SX column)."""
+        values = [
+            ca.densify(ca.SX(signal.derivative(k, t, t_seg, xs))) for k in range(self.order + 1)
+        ]
+        return ca.vertcat(*values)
 
 
 class OpenModel:
@@ -110,10 +107,12 @@ class OpenModel:
         flat = model.flat
         self.n_states = c.n_model_states
         self.state_names = c.state_names[: self.n_states]
-        self.state_units = tuple(node_unit(flat.variables[v].unit, k) for v, k in model.states)
+        self.state_units = tuple(
+            per_second_power(flat.variables[v].unit, k) for v, k in model.states
+        )
         self.tear_names = c.tear_names
         self.tear_units = tuple(
-            node_unit(flat.variables[v].unit, k)
+            per_second_power(flat.variables[v].unit, k)
             for v, k in (b for blk in c.sorted.blocks for b in blk.tears)
         )
         self.n_modes = len(flat.modes)
@@ -129,7 +128,7 @@ class OpenModel:
         nodes += [(ks.variable, k) for ks, b in zip(flat.known, blocks) for k in range(b.order + 1)]
         assert len(nodes) == len(c.output_names), "open DAE and outputs disagree"
         self.value_names = c.output_names
-        self.value_units = tuple(node_unit(flat.variables[v].unit, k) for v, k in nodes)
+        self.value_units = tuple(per_second_power(flat.variables[v].unit, k) for v, k in nodes)
         self._value_index = {name: i for i, name in enumerate(self.value_names)}
         #: alias name -> (the name it stands for, sign, unit)
         self.aliases: dict[str, tuple[str, float, str]] = {}
@@ -139,7 +138,7 @@ class OpenModel:
                 self.aliases[derivative_name(al.name, k)] = (
                     derivative_name(target, k),
                     al.sign,
-                    node_unit(al.info.unit, k),
+                    per_second_power(al.info.unit, k),
                 )
 
         #: The symbols of the open DAE: time, states, tears, parameters (with ``t_seg``

@@ -198,8 +198,8 @@ def steady_state(
     def evaluate(w: np.ndarray, modes: np.ndarray) -> list[np.ndarray]:
         """Residual, its Jacobian (rows by unknowns), switching functions, known values."""
         res, jac, sw, k = fun(w, time, np.concatenate([p, modes]), known, r_value)
-        columns = [np.asarray(v, dtype=float).ravel() for v in (res, sw, k)]
-        return [columns[0], np.asarray(jac, dtype=float).reshape(-1, len(w)), *columns[1:]]
+        flat = [np.asarray(v, dtype=float).ravel() for v in (res, sw, k)]
+        return [flat[0], np.asarray(jac, dtype=float).reshape(-1, len(w)), *flat[1:]]
 
     w = _start(model, names, guess)
 

@@ -30,7 +30,9 @@ _PER_SECOND = re.compile(r"^(?P<head>.+)/s(?:\^(?P<n>\d+))?$")
 def per_second_power(unit: str, k: int) -> str:
     """``unit`` per ``s^k``, written the way units are written here: ``m`` per ``s^2``
     is ``m/s^2``, ``m/s`` per ``s`` is ``m/s^2`` (not ``m/s/s``), ``1`` per ``s`` is
-    ``1/s``."""
+    ``1/s``; per ``s^0`` it is ``unit``."""
+    if k == 0:
+        return unit
     if unit in ("", "1"):
         return "1/s" if k == 1 else f"1/s^{k}"
     m = _PER_SECOND.match(unit)

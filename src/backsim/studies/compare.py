@@ -38,7 +38,7 @@ from backsim.errors import BacksimError, BacksimWarning
 from backsim.io import OutputFolder
 from backsim.simulate.errors import SimulationError
 from backsim.studies import figures as fg
-from backsim.studies.case import Case, Reader
+from backsim.studies.case import Case
 from backsim.studies.evaluate import CompareOutcome
 from backsim.studies.outputs import json_text, write_csv, write_parquet, write_png
 from backsim.studies.study import ProgressCallback, StudyType, register
@@ -86,13 +86,11 @@ class CompareStudy(StudyType[CompareSettings, CompareOutcome]):
             A variant that the case does not have (the message lists those it has), or a
             key in the case's ``[study.compare]`` table (it takes none).
         """
-        if table:
-            key = next(iter(table))
-            raise Reader(case.path).error(
-                f"study.{self.name}.{key}",
-                f"unknown key {key!r}",
-                "no keys: compare is set by the command's options (--variant, --baseline, --jit)",
-            )
+        self.refuse_keys(
+            case,
+            table,
+            "no keys: compare is set by the command's options (--variant, --baseline, --jit)",
+        )
         names = overrides.get("variants")
         variants = case.variants if names is None else tuple(case.variant(n) for n in names)
         baseline = overrides.get("baseline")

@@ -43,7 +43,7 @@ from typing import Any, ClassVar, Generic, TypeVar
 
 from backsim.errors import BacksimError
 from backsim.io import OutputFolder
-from backsim.studies.case import Case, CaseError
+from backsim.studies.case import Case, CaseError, Reader
 
 __all__ = [
     "BUILT_IN",
@@ -122,6 +122,19 @@ class StudyType(ABC, Generic[SettingsT, OutcomeT]):
         """Write the outcome's files into ``folder`` (through ``folder.final(...)`` and
         :mod:`backsim.studies.outputs`), PNG figures only if ``figures``; the marker
         file last. Returns the paths written, in the order a listing shows them."""
+
+    def refuse_keys(self, case: Case, table: Mapping[str, Any], hint: str) -> None:
+        """For a study whose ``[study.NAME]`` table takes no keys: refuse its first key,
+        if any, with ``hint`` (what sets the study instead).
+
+        Raises
+        ------
+        CaseError
+            ``table`` is not empty; the message names the file and ``study.NAME.KEY``.
+        """
+        if table:
+            key = next(iter(table))
+            raise Reader(case.path).error(f"study.{self.name}.{key}", f"unknown key {key!r}", hint)
 
     def keep(self, error: BaseException, folder: OutputFolder, outcome: OutcomeT | None) -> None:
         """Keep what is finished after :meth:`compute`, ``show`` or :meth:`write` failed

@@ -32,7 +32,7 @@ from typing import Any
 from backsim.io import OutputFolder
 from backsim.library.control import gain_unit
 from backsim.simulate import Result, UnknownNameError
-from backsim.studies.case import Case, CaseError, ControlSpec, DesignSpec, PIDSpec, Reader
+from backsim.studies.case import Case, CaseError, ControlSpec, DesignSpec, PIDSpec
 from backsim.studies.compare import COMPARE, write_files
 from backsim.studies.evaluate import CompareOutcome, VariantRun, evaluate
 from backsim.studies.outputs import write_png
@@ -258,13 +258,9 @@ class TrackStudy(StudyType[TrackSettings, TrackOutcome]):
         """The settings from the ``overrides`` ``variant`` (None: the baseline), ``jit``
         and ``robustness`` (None: true); the case's ``[control]`` table says the rest,
         its ``[study.track]`` table takes no keys."""
-        if table:
-            key = next(iter(table))
-            raise Reader(case.path).error(
-                f"study.{self.name}.{key}",
-                f"unknown key {key!r}",
-                "no keys: the closed loop is described by the [control] table",
-            )
+        self.refuse_keys(
+            case, table, "no keys: the closed loop is described by the [control] table"
+        )
         control_of(case)
         name = overrides.get("variant")
         variant = case.variant(name) if name is not None else case.baseline
